@@ -1,0 +1,79 @@
+"""The fingertip six-axis load cells: raw readings, tare, tip-weight compensation.
+
+MuJoCo's ``force``/``torque`` sensors on ``fK_tip_site`` give the wrench that the distal link
+applies to the fingertip body, in the site frame. At rest and out of contact that wrench only
+carries the tip's weight, so the wrench the ENVIRONMENT applies to the tip is
+
+    w_contact = -(w_raw - w_bias) - w_weight(R),
+
+with ``w_bias`` the tare (sensor offset) and ``w_weight(R)`` the tip's weight in the current site
+orientation ``R``, both known to a real robot: the tare from a reading before contact, the weight
+from the tip's mass in the robot model and the joint encoders. The tip's centre of mass is the
+site origin, so the weight has no moment there.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from graspsim.robot_index import FINGERS, RobotIndex
+
+
+def raw_readings(data: mujoco.MjData, robot: RobotIndex) -> np.ndarray:
+    """``(3, 6)`` raw [force, torque] of every fingertip cell in its site frame (FINGERS order)."""
+    sensordata = data.sensordata
+    return np.concatenate(
+        [sensordata[robot.tip_force_adr], sensordata[robot.tip_torque_adr]], axis=1
+    )
+
+
+def site_rotations(data: mujoco.MjData, robot: RobotIndex) -> np.ndarray:
+    """``(3, 3, 3)`` world-from-site rotation of every fingertip site."""
+    return data.site_xmat[robot.tip_sites].reshape(-1, 3, 3)
+
+
+def to_world(wrench_site: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """Rotate ``(k, 6)`` site-frame wrenches into the world frame (about the same point)."""
+    force = np.einsum("kij,kj->ki", rotations, wrench_site[:, :3])
+    torque = np.einsum("kij,kj->ki", rotations, wrench_site[:, 3:])
+    return np.concatenate([force, torque], axis=1)
+
+
+class FingertipLoadCells:
+    """The three fingertip cells of one model, tared and weight-compensated.
+
+    Call :meth:`tare` out of contact (the paper tares the cells before every trial), then
+    :meth:`contact_wrench` gives the wrench the environment applies to each fingertip.
+    """
+
+    def __init__(self, model: mujoco.MjModel, robot: RobotIndex) -> None:
+        self.robot = robot
+        tip_mass = model.body_mass[robot.tip_bodies]
+        # Weight in world coordinates; its site-frame value is R^T g m.
+        self._weight_world = tip_mass[:, None] * np.asarray(model.opt.gravity)[None, :]
+        self.bias = np.zeros((len(FINGERS), 6))
+
+    def weight_site(self, rotations: np.ndarray) -> np.ndarray:
+        """``(3, 6)`` weight wrench of each tip in its site frame."""
+        wrench = np.zeros((len(FINGERS), 6))
+        wrench[:, :3] = np.einsum("kji,kj->ki", rotations, self._weight_world)
+        return wrench
+
+    def tare(self, data: mujoco.MjData) -> None:
+        """Record the offset that makes the compensated reading zero now (no contact assumed)."""
+        rotations = site_rotations(data, self.robot)
+        self.bias = raw_readings(data, self.robot) + self.weight_site(rotations)
+
+    def contact_wrench(self, data: mujoco.MjData, raw: np.ndarray | None = None) -> np.ndarray:
+        """``(3, 6)`` [force, torque] the environment applies to each tip, site frame, at the site.
+
+        ``raw`` lets a noise model hand in corrupted readings; by default the sensors are read.
+        """
+        rotations = site_rotations(data, self.robot)
+        raw = raw_readings(data, self.robot) if raw is None else raw
+        return self.bias - raw - self.weight_site(rotations)
+
+    def contact_wrench_world(self, data: mujoco.MjData) -> np.ndarray:
+        """:meth:`contact_wrench` rotated into the world frame (moments still about each site)."""
+        return to_world(self.contact_wrench(data), site_rotations(data, self.robot))

@@ -1,0 +1,115 @@
+"""Name maps of the WAM + BarrettHand model: fingers, joints, actuators, sensors, coupling.
+
+Everything the per-tick path needs is resolved to integer addresses once, here, so that a control
+tick indexes arrays instead of looking names up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+FINGERS: tuple[str, ...] = ("f1", "f2", "f3")
+ARM_JOINTS: tuple[str, ...] = tuple(f"wam_j{i}" for i in range(1, 8))
+HAND_JOINTS: tuple[str, ...] = (
+    "f1_spread",
+    "f1_inner",
+    "f1_outer",
+    "f2_spread",
+    "f2_inner",
+    "f2_outer",
+    "f3_inner",
+    "f3_outer",
+)
+ARM_ACTUATORS: tuple[str, ...] = tuple(f"wam_a{i}" for i in range(1, 8))
+HAND_ACTUATORS: tuple[str, ...] = ("bhand_spread", "bhand_f1", "bhand_f2", "bhand_f3")
+#: Joint couplings of the hand as (follower, leader, ratio): follower = ratio * leader.
+HAND_COUPLINGS: tuple[tuple[str, str, float], ...] = (
+    ("f2_spread", "f1_spread", 1.0),
+    ("f1_outer", "f1_inner", 1.0 / 3.0),
+    ("f2_outer", "f2_inner", 1.0 / 3.0),
+    ("f3_outer", "f3_inner", 1.0 / 3.0),
+)
+#: Robot geoms that are not fingertip pads: touching the object with one is a palm collision.
+FINGERTIP_PAD_SUFFIX = "_tip_pad"
+
+
+@dataclass(frozen=True)
+class RobotIndex:
+    """Integer addresses of the robot in one compiled MuJoCo model (scene or robot alone).
+
+    Attributes:
+        arm_qpos, arm_dof: qpos / dof addresses of the 7 arm joints.
+        hand_qpos, hand_dof: qpos / dof addresses of the 8 hand joints (:data:`HAND_JOINTS`).
+        robot_qpos, robot_dof: arm then hand (the order of the Pinocchio model's q and v).
+        arm_actuators, hand_actuators: actuator ids.
+        tip_sites: site ids of the fingertip load cells, in :data:`FINGERS` order.
+        tip_bodies: body ids of the fingertips.
+        tip_force_adr, tip_torque_adr: ``(3, 3)`` sensordata indices of each cell's force/torque.
+        tip_geoms: ids of the fingertip pad geoms.
+        robot_geoms: ids of every geom on the robot.
+        palm_base_body: body id of the palm.
+    """
+
+    arm_qpos: np.ndarray
+    arm_dof: np.ndarray
+    hand_qpos: np.ndarray
+    hand_dof: np.ndarray
+    robot_qpos: np.ndarray
+    robot_dof: np.ndarray
+    arm_actuators: np.ndarray
+    hand_actuators: np.ndarray
+    tip_sites: np.ndarray
+    tip_bodies: np.ndarray
+    tip_force_adr: np.ndarray
+    tip_torque_adr: np.ndarray
+    tip_geoms: np.ndarray
+    robot_geoms: np.ndarray
+    palm_base_body: int
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> RobotIndex:
+        """Resolve every robot name of ``model`` (the scene's or the robot file's)."""
+
+        def joint(names: tuple[str, ...], attr: str) -> np.ndarray:
+            return np.array([getattr(model.joint(n), attr)[0] for n in names], dtype=int)
+
+        def sensor_block(suffix: str) -> np.ndarray:
+            return np.array(
+                [model.sensor(f"{f}_tip_{suffix}").adr[0] + np.arange(3) for f in FINGERS]
+            )
+
+        arm_qpos, hand_qpos = joint(ARM_JOINTS, "qposadr"), joint(HAND_JOINTS, "qposadr")
+        arm_dof, hand_dof = joint(ARM_JOINTS, "dofadr"), joint(HAND_JOINTS, "dofadr")
+        robot_root = model.body("wam_base").id
+        robot_bodies = {b for b in range(model.nbody) if _has_ancestor(model, b, robot_root)}
+        robot_geoms = np.array(
+            [g for g in range(model.ngeom) if model.geom_bodyid[g] in robot_bodies], dtype=int
+        )
+        return cls(
+            arm_qpos=arm_qpos,
+            arm_dof=arm_dof,
+            hand_qpos=hand_qpos,
+            hand_dof=hand_dof,
+            robot_qpos=np.concatenate([arm_qpos, hand_qpos]),
+            robot_dof=np.concatenate([arm_dof, hand_dof]),
+            arm_actuators=np.array([model.actuator(n).id for n in ARM_ACTUATORS]),
+            hand_actuators=np.array([model.actuator(n).id for n in HAND_ACTUATORS]),
+            tip_sites=np.array([model.site(f"{f}_tip_site").id for f in FINGERS]),
+            tip_bodies=np.array([model.body(f"{f}_tip").id for f in FINGERS]),
+            tip_force_adr=sensor_block("force"),
+            tip_torque_adr=sensor_block("torque"),
+            tip_geoms=np.array([model.geom(f"{f}{FINGERTIP_PAD_SUFFIX}").id for f in FINGERS]),
+            robot_geoms=robot_geoms,
+            palm_base_body=model.body("bhand_palm").id,
+        )
+
+
+def _has_ancestor(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    while body != 0:
+        if body == ancestor:
+            return True
+        body = model.body_parentid[body]
+    return ancestor == 0
