@@ -50,6 +50,7 @@ class RobotIndex:
         tip_force_adr, tip_torque_adr: ``(3, 3)`` sensordata indices of each cell's force/torque.
         tip_geoms: ids of the fingertip pad geoms.
         robot_geoms: ids of every geom on the robot.
+        robot_geom_mask, tip_geom_mask: ``(ngeom,)`` booleans of the same sets, for contact scans.
         palm_base_body: body id of the palm.
     """
 
@@ -67,6 +68,8 @@ class RobotIndex:
     tip_torque_adr: np.ndarray
     tip_geoms: np.ndarray
     robot_geoms: np.ndarray
+    robot_geom_mask: np.ndarray
+    tip_geom_mask: np.ndarray
     palm_base_body: int
 
     @classmethod
@@ -88,6 +91,11 @@ class RobotIndex:
         robot_geoms = np.array(
             [g for g in range(model.ngeom) if model.geom_bodyid[g] in robot_bodies], dtype=int
         )
+        tip_geoms = np.array([model.geom(f"{f}{FINGERTIP_PAD_SUFFIX}").id for f in FINGERS])
+        robot_mask = np.zeros(model.ngeom, dtype=bool)
+        robot_mask[robot_geoms] = True
+        tip_mask = np.zeros(model.ngeom, dtype=bool)
+        tip_mask[tip_geoms] = True
         return cls(
             arm_qpos=arm_qpos,
             arm_dof=arm_dof,
@@ -101,8 +109,10 @@ class RobotIndex:
             tip_bodies=np.array([model.body(f"{f}_tip").id for f in FINGERS]),
             tip_force_adr=sensor_block("force"),
             tip_torque_adr=sensor_block("torque"),
-            tip_geoms=np.array([model.geom(f"{f}{FINGERTIP_PAD_SUFFIX}").id for f in FINGERS]),
+            tip_geoms=tip_geoms,
             robot_geoms=robot_geoms,
+            robot_geom_mask=robot_mask,
+            tip_geom_mask=tip_mask,
             palm_base_body=model.body("bhand_palm").id,
         )
 

@@ -55,6 +55,8 @@ class Scene:
     object_geoms: np.ndarray
     table_geoms: np.ndarray
     object_hold_eq: int
+    object_geom_mask: np.ndarray
+    environment_geom_mask: np.ndarray
 
     def hold_object(self, held: bool) -> None:
         """Switch the weld that keeps the object in place (off for the lift test)."""
@@ -89,6 +91,8 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
         object_geoms=np.flatnonzero(model.geom_bodyid == object_body),
         table_geoms=np.flatnonzero(model.geom_bodyid == table_body),
         object_hold_eq=model.equality(OBJECT_HOLD).id,
+        object_geom_mask=model.geom_bodyid == object_body,
+        environment_geom_mask=(model.geom_bodyid == table_body) | (model.geom_bodyid == 0),
     )
     scene.reset()
     return scene

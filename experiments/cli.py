@@ -1,0 +1,62 @@
+"""Shared command-line plumbing: one clear error line and exit code 2 on bad input."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import NoReturn
+
+from graspsim.model_files import OBJECTS
+
+#: Short names accepted on the command line.
+OBJECT_ALIASES = {"squirt": "squirt_bottle", "detergent": "detergent_bottle", "towel": "towel_roll"}
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def object_name(value: str) -> str:
+    """argparse type for an object name or alias."""
+    name = OBJECT_ALIASES.get(value, value)
+    if name not in OBJECTS:
+        known = ", ".join(sorted([*OBJECTS, *OBJECT_ALIASES]))
+        raise argparse.ArgumentTypeError(f"unknown object {value!r} (known: {known})")
+    return name
+
+
+def positive_int(value: str) -> int:
+    """argparse type for an integer > 0."""
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
+    if number <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {number}")
+    return number
+
+
+def non_negative_int(value: str) -> int:
+    """argparse type for an integer >= 0 (seeds)."""
+    try:
+        number = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
+    if number < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {number}")
+    return number
+
+
+def positive_float(value: str) -> float:
+    """argparse type for a finite number > 0."""
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {value!r}") from None
+    if not (number > 0 and number < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
+    return number

@@ -1,0 +1,128 @@
+"""Run one grasp-synthesis trial headless and print what happened.
+
+    python -m experiments.trial --object towel_roll --contacts 2 --law approx_null_space --seed 3 \\
+        [--rerun trace.rrd] [--out record.json]
+
+Prints the outcome, controller ticks, initial and final hand orientation and the final residuals
+(ground truth, eqs. 1-2), writes the record as JSON with ``--out`` and a rerun trace with
+``--rerun`` (open it with ``rerun trace.rrd``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from controllers import LAWS
+from experiments.cli import (
+    OneLineParser,
+    non_negative_int,
+    object_name,
+    positive_float,
+    positive_int,
+)
+from graspsim.trial import TrialConfig, run_trial
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(
+        prog="python -m experiments.trial",
+        description="Run one grasp-synthesis trial of Platt, Grupen & Fagg (Sec. VII) headless.",
+    )
+    parser.add_argument(
+        "--object",
+        type=object_name,
+        default="towel_roll",
+        help="towel_roll, squirt_bottle (squirt) or detergent_bottle (detergent); default towel_roll",
+    )
+    parser.add_argument(
+        "--contacts",
+        type=int,
+        choices=(2, 3),
+        default=2,
+        help="2: F1+F2 as one virtual finger against F3 (Exp. 1, 3); 3: tripod (Exp. 2)",
+    )
+    parser.add_argument(
+        "--law",
+        choices=sorted(LAWS),
+        default="approx_null_space",
+        help="grasp control law (default approx_null_space, eq. 25, the paper's experiments)",
+    )
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="trial seed (default 0)")
+    parser.add_argument(
+        "--max-ticks", type=positive_int, default=3000, help="timeout in controller ticks"
+    )
+    parser.add_argument(
+        "--rate", type=positive_float, default=50.0, help="controller rate in Hz (default 50)"
+    )
+    parser.add_argument(
+        "--force",
+        type=positive_float,
+        default=1.0,
+        help="inward normal force setpoint per fingertip in N (default 1)",
+    )
+    parser.add_argument("--no-noise", action="store_true", help="ideal load cells (no noise/bias)")
+    parser.add_argument(
+        "--free-object",
+        action="store_true",
+        help="the object stands free during synthesis instead of being held in place",
+    )
+    parser.add_argument("--rerun", type=Path, help="write a rerun trace (.rrd) here")
+    parser.add_argument("--out", type=Path, help="write the trial record (JSON) here")
+    return parser
+
+
+def _writable(path: Path | None, parser: OneLineParser) -> None:
+    if path is None:
+        return
+    if path.exists() and path.is_dir():
+        parser.error(f"{path} is a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        parser.error(f"folder {parent} does not exist")
+    try:
+        with open(path, "a"):
+            pass
+    except OSError as error:
+        parser.error(f"cannot write {path}: {error.strerror}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _writable(args.out, parser)
+    _writable(args.rerun, parser)
+    config = TrialConfig(
+        object=args.object,
+        contacts=args.contacts,
+        law=args.law,
+        control_hz=args.rate,
+        max_ticks=args.max_ticks,
+        force_setpoint=args.force,
+        noise=not args.no_noise,
+        hold_object=not args.free_object,
+    )
+    record = run_trial(config, args.seed)
+    print(
+        f"{record.object} contacts={record.contacts} law={record.law} seed={record.seed}: "
+        f"{record.outcome}{f' ({record.reason})' if record.reason else ''} after {record.ticks} ticks"
+    )
+    print(
+        f"orientation {record.orientation_initial:.3f} -> {record.orientation_final:.3f} rad; "
+        f"eps_f {record.eps_f_final:.3g}, eps_m {record.eps_m_final:.3g} (ground truth); "
+        f"wall {record.wall_s:.2f} s"
+    )
+    if args.out:
+        args.out.write_text(json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n")
+        print(f"record: {args.out}")
+    if args.rerun:
+        from graspsim.recording import write_trace
+
+        write_trace(record, config, args.rerun)
+        print(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,91 @@
+"""MuJoCo's ground truth about the grasp: for metrics, the palm-collision stop and tests only.
+
+Nothing here may feed a controller (DESIGN.md: only sensed quantities drive the robot).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from graspsim.scene import Scene
+
+
+@dataclass(frozen=True)
+class TrueContacts:
+    """Per finger (FINGERS order): force-weighted contact point, outward object normal, and the
+    total force the object applies to the fingertip (world frame); ``touching`` marks fingers with
+    at least one pad-object contact."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    forces: np.ndarray
+    touching: np.ndarray
+
+
+@dataclass(frozen=True)
+class Collisions:
+    """Robot parts other than fingertip pads touching the object, and robot-table/floor contact."""
+
+    palm_object: bool
+    robot_table: bool
+
+
+def true_contacts(scene: Scene) -> TrueContacts:
+    """Fingertip-object contacts from ``data.contact`` and ``mj_contactForce``."""
+    model, data = scene.model, scene.data
+    tip_geoms = scene.robot.tip_geoms
+    k = len(tip_geoms)
+    weighted_pos = np.zeros((k, 3))
+    normal_sum = np.zeros((k, 3))
+    forces = np.zeros((k, 3))
+    weight = np.zeros(k)
+    if data.ncon:
+        geoms = data.contact.geom[: data.ncon]
+        object_mask, tip_mask = scene.object_geom_mask, scene.robot.tip_geom_mask
+        # sign +1: object is geom[0], the tip geom[1] (the normal points object -> tip).
+        forward = object_mask[geoms[:, 0]] & tip_mask[geoms[:, 1]]
+        backward = object_mask[geoms[:, 1]] & tip_mask[geoms[:, 0]]
+        local = np.zeros(6)
+        for c in np.flatnonzero(forward | backward):
+            sign = 1.0 if forward[c] else -1.0
+            tip = geoms[c, 1] if forward[c] else geoms[c, 0]
+            finger = int(np.flatnonzero(tip_geoms == tip)[0])
+            mujoco.mj_contactForce(model, data, int(c), local)
+            frame = data.contact.frame[c].reshape(3, 3)
+            # The solver's force acts on geom[1] along +normal; the tip is geom[1] if sign = +1.
+            forces[finger] += sign * (frame.T @ local[:3])
+            w = max(local[0], 1e-9)
+            weighted_pos[finger] += w * data.contact.pos[c]
+            normal_sum[finger] += w * sign * frame[0]
+            weight[finger] += w
+    touching = weight > 0
+    positions = np.where(touching[:, None], weighted_pos / np.maximum(weight, 1e-12)[:, None], 0)
+    norms = np.linalg.norm(normal_sum, axis=1, keepdims=True)
+    normals = np.where(touching[:, None], normal_sum / np.maximum(norms, 1e-12), 0)
+    return TrueContacts(positions, normals, forces, touching)
+
+
+def collisions(scene: Scene) -> Collisions:
+    """Palm or finger links (not pads) on the object; any robot geom on the table or floor."""
+    data = scene.data
+    robot_geoms, tip_geoms = scene.robot.robot_geom_mask, scene.robot.tip_geom_mask
+    object_mask, table_mask = scene.object_geom_mask, scene.environment_geom_mask
+    palm = table = False
+    if data.ncon:
+        geoms = data.contact.geom[: data.ncon]
+        g0, g1 = geoms[:, 0], geoms[:, 1]
+        link0 = robot_geoms[g0] & ~tip_geoms[g0]
+        link1 = robot_geoms[g1] & ~tip_geoms[g1]
+        palm = bool(np.any((link0 & object_mask[g1]) | (link1 & object_mask[g0])))
+        table = bool(
+            np.any((robot_geoms[g0] & table_mask[g1]) | (robot_geoms[g1] & table_mask[g0]))
+        )
+    return Collisions(palm, table)
+
+
+def object_axis(scene: Scene) -> np.ndarray:
+    """World direction of the object's major axis (its body z)."""
+    return scene.data.xmat[scene.object_body].reshape(3, 3)[:, 2].copy()

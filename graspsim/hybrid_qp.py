@@ -1,0 +1,151 @@
+"""The hybrid force-position layer: one QP per control tick over the arm and hand joint velocities.
+
+Decision variable: the 11 independent joint velocities ``x = [q̇_arm (7), spread, inner_1..3]``;
+the hand's coupling (f2_spread = f1_spread, outer = inner / 3, DESIGN.md) is built in through the
+constant matrix ``C`` with ``q̇ = C x``, which is the equality-constrained QP with the equalities
+eliminated. The cost is
+
+    Σ_i w_c |J_i C x - (v_i + v_n,i n_i)|²       contact i tracks the law's tangential velocity v_i
+                                                 and the normal admittance speed v_n,i (below)
+  + w_p |x_arm - k_p (q_nom - q_arm)|²           posture regulariser of the redundant arm
+  + Σ_j w_j |x_j - x_j*|²                        per-joint targets (closing a free finger, spread)
+  + w_r |x|²
+
+subject to joint velocity limits and the joint position limits over one tick. ``J_i`` is the
+Pinocchio Jacobian of the sensed contact point, rigidly attached to the fingertip.
+
+Solver: when no bound is active the unconstrained minimiser (a 11 × 11 Cholesky solve) is the QP's
+solution; only when it violates a bound is the persistent OSQP solver (qpsolvers' OSQP backend,
+kept warm, sparsity pattern fixed) called. A fresh ``qpsolvers.solve_qp`` per tick costs about
+0.2-0.3 ms here, more than the 10 physics steps it drives; the fast path keeps the layer's share
+of a tick small (figures in the benchmark script).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from graspsim.robot_index import ARM_JOINTS, HAND_COUPLINGS, HAND_JOINTS
+
+N_ARM = len(ARM_JOINTS)
+INDEPENDENT_HAND = ("f1_spread", "f1_inner", "f2_inner", "f3_inner")
+N_VARS = N_ARM + len(INDEPENDENT_HAND)
+
+
+def coupling_matrix() -> np.ndarray:
+    """``(15, 11)`` map from independent velocities to all robot joint velocities (q̇ = C x)."""
+    robot_joints = (*ARM_JOINTS, *HAND_JOINTS)
+    matrix = np.zeros((len(robot_joints), N_VARS))
+    matrix[:N_ARM, :N_ARM] = np.eye(N_ARM)
+    for col, name in enumerate(INDEPENDENT_HAND, start=N_ARM):
+        matrix[robot_joints.index(name), col] = 1.0
+    for follower, leader, ratio in HAND_COUPLINGS:
+        matrix[robot_joints.index(follower)] = ratio * matrix[robot_joints.index(leader)]
+    return matrix
+
+
+@dataclass(frozen=True)
+class QPWeights:
+    """Weights and gains of the hybrid QP (see the module docstring)."""
+
+    contact: float = 1.0
+    posture: float = 1e-4
+    posture_gain: float = 0.5
+    joint_target: float = 1e-3
+    regularisation: float = 1e-6
+
+
+@dataclass(frozen=True)
+class QPResult:
+    """The joint velocities of one tick and whether the bounded (OSQP) path was needed."""
+
+    qdot: np.ndarray
+    reduced: np.ndarray
+    bounded: bool
+
+
+class HybridQP:
+    """Persistent per-tick solver of the hybrid force-position QP."""
+
+    def __init__(
+        self,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        velocity_limit: np.ndarray,
+        dt: float,
+        posture: np.ndarray,
+        weights: QPWeights | None = None,
+    ) -> None:
+        self.coupling = coupling_matrix()
+        self._var_joint = [int(np.flatnonzero(self.coupling[:, c])[0]) for c in range(N_VARS)]
+        self.lower = np.asarray(lower, dtype=float)[self._var_joint]
+        self.upper = np.asarray(upper, dtype=float)[self._var_joint]
+        self.velocity_limit = np.asarray(velocity_limit, dtype=float)
+        self.dt = dt
+        self.posture = np.asarray(posture, dtype=float)
+        self.weights = weights or QPWeights()
+        pattern = sp.csc_matrix(np.triu(np.ones((N_VARS, N_VARS))))
+        self._p_rows, self._p_cols = pattern.nonzero()
+        order = np.lexsort((self._p_rows, self._p_cols))
+        self._p_rows, self._p_cols = self._p_rows[order], self._p_cols[order]
+        self._solver = osqp.OSQP()
+        self._solver.setup(
+            P=pattern,
+            q=np.zeros(N_VARS),
+            A=sp.identity(N_VARS, format="csc"),
+            l=-np.ones(N_VARS),
+            u=np.ones(N_VARS),
+            verbose=False,
+            warm_starting=True,
+            polishing=False,
+            eps_abs=1e-7,
+            eps_rel=1e-7,
+        )
+        self.osqp_calls = 0
+
+    def bounds(self, q_independent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity bounds from the velocity limits and the position limits over one tick."""
+        low = np.maximum(-self.velocity_limit, (self.lower - q_independent) / self.dt)
+        high = np.minimum(self.velocity_limit, (self.upper - q_independent) / self.dt)
+        return low, np.maximum(high, low)
+
+    def solve(
+        self,
+        q_target: np.ndarray,
+        contact_jacobians: np.ndarray,
+        contact_velocities: np.ndarray,
+        joint_targets: dict[int, float] | None = None,
+    ) -> QPResult:
+        """Joint velocities for one tick.
+
+        Args:
+            q_target: ``(15,)`` current joint targets (arm then hand), the integrator's state.
+            contact_jacobians: ``(m, 3, 15)`` point Jacobians of the m tracked contacts.
+            contact_velocities: ``(m, 3)`` desired world velocities of those contact points.
+            joint_targets: {variable index: desired velocity} for directly commanded joints.
+        """
+        w = self.weights
+        rows = contact_jacobians.reshape(-1, contact_jacobians.shape[-1]) @ self.coupling
+        hessian = w.contact * rows.T @ rows
+        gradient = -w.contact * rows.T @ contact_velocities.reshape(-1)
+        q_independent = q_target[self._var_joint]
+        arm_error = self.posture - q_independent[:N_ARM]
+        hessian[:N_ARM, :N_ARM] += w.posture * np.eye(N_ARM)
+        gradient[:N_ARM] -= w.posture * w.posture_gain * arm_error
+        for var, speed in (joint_targets or {}).items():
+            hessian[var, var] += w.joint_target
+            gradient[var] -= w.joint_target * speed
+        hessian[np.diag_indices(N_VARS)] += w.regularisation
+        low, high = self.bounds(q_independent)
+        reduced = np.linalg.solve(hessian, -gradient)
+        bounded = bool(np.any(reduced < low) or np.any(reduced > high))
+        if bounded:
+            self.osqp_calls += 1
+            self._solver.update(Px=hessian[self._p_rows, self._p_cols], q=gradient, l=low, u=high)
+            result = self._solver.solve(raise_error=False)
+            reduced = np.clip(result.x, low, high) if result.x is not None else np.zeros(N_VARS)
+        return QPResult(qdot=self.coupling @ reduced, reduced=reduced, bounded=bounded)

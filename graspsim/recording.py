@@ -1,0 +1,144 @@
+"""Rerun traces of a trial: scene geometry and motion, contacts, forces, residuals, outcome.
+
+Written after the trial from its per-tick trace, so recording costs the control loop nothing:
+
+    record = run_trial(config, seed)
+    write_trace(record, config, "trace.rrd")      # then: rerun trace.rrd
+
+Entities: ``world/<body>/<geom>`` (robot links, object, table as primitives; bodies move on the
+``tick`` timeline), ``world/contacts/{sensed,true}_normals`` (arrows), ``world/contacts/
+fingertip_forces`` (arrows, sensed), ``residuals/{eps_f,eps_m}/{sensed,true}`` (time series),
+``controller/mode`` and ``controller/outcome`` (text). The default blueprint puts the 3D view
+beside the time series.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from graspsim.scene import Scene
+from graspsim.trial import TrialConfig, TrialRecord, _scene_for
+
+ARROW_LENGTH = 0.03  # m, drawn length of a unit normal
+FORCE_SCALE = 0.02  # m per N
+
+
+def _xyzw(wxyz: np.ndarray) -> list[float]:
+    return [float(wxyz[1]), float(wxyz[2]), float(wxyz[3]), float(wxyz[0])]
+
+
+def _log_geometry(rec: rr.RecordingStream, scene: Scene, bodies: list[int]) -> None:
+    model = scene.model
+    for geom in range(model.ngeom):
+        body = int(model.geom_bodyid[geom])
+        if body not in bodies:
+            continue
+        path = f"world/{model.body(body).name}/{model.geom(geom).name or f'geom{geom}'}"
+        size = model.geom_size[geom]
+        colour = (np.clip(model.geom_rgba[geom], 0, 1) * 255).astype(np.uint8)
+        kind = model.geom_type[geom]
+        rec.log(
+            path,
+            rr.Transform3D(
+                translation=model.geom_pos[geom], quaternion=_xyzw(model.geom_quat[geom])
+            ),
+            static=True,
+        )
+        if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            shape = rr.Capsules3D(
+                lengths=[2 * size[1]],
+                radii=[size[0]],
+                translations=[[0, 0, -size[1]]],
+                colors=[colour],
+            )
+        elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+            shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[colour])
+        elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[colour], fill_mode="solid")
+        elif kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+            shape = rr.Ellipsoids3D(half_sizes=[size], colors=[colour], fill_mode="solid")
+        elif kind == mujoco.mjtGeom.mjGEOM_BOX:
+            shape = rr.Boxes3D(half_sizes=[size], colors=[colour], fill_mode="solid")
+        else:
+            continue
+        rec.log(path, shape, static=True)
+
+
+def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> Path:
+    """Write the rerun recording of ``record`` (a trial run with ``config``) to ``path``."""
+    path = Path(path)
+    scene = _scene_for(config.object)
+    model = scene.model
+    data = mujoco.MjData(model)
+    moving = sorted({int(b) for b in model.geom_bodyid if b != 0})
+    rec = rr.RecordingStream("graspsim", recording_id=f"{record.object}-{record.seed}")
+    rec.save(str(path))
+    rec.send_blueprint(
+        rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="world", name="scene"),
+                rrb.Vertical(
+                    rrb.TimeSeriesView(origin="residuals/eps_f", name="ε_f (eq. 1)"),
+                    rrb.TimeSeriesView(origin="residuals/eps_m", name="ε_m (eq. 2)"),
+                    rrb.TextLogView(origin="controller", name="controller"),
+                ),
+                column_shares=[3, 2],
+            )
+        )
+    )
+    _log_geometry(rec, scene, moving)
+    history = record.history
+    for tick, frame in enumerate(record.trace, start=1):
+        rec.set_time("tick", sequence=tick)
+        data.qpos[:] = frame["qpos"]
+        mujoco.mj_kinematics(model, data)
+        for body in moving:
+            rec.log(
+                f"world/{model.body(body).name}",
+                rr.Transform3D(translation=data.xpos[body], quaternion=_xyzw(data.xquat[body])),
+            )
+        active = frame["sensed_active"]
+        touching = frame["true_touching"]
+        rec.log(
+            "world/contacts/sensed_normals",
+            rr.Arrows3D(
+                origins=frame["sensed_positions"][active],
+                vectors=ARROW_LENGTH * frame["sensed_normals"][active],
+                colors=[[255, 140, 0]],
+            ),
+        )
+        rec.log(
+            "world/contacts/true_normals",
+            rr.Arrows3D(
+                origins=frame["true_positions"][touching],
+                vectors=ARROW_LENGTH * frame["true_normals"][touching],
+                colors=[[0, 200, 255]],
+            ),
+        )
+        rec.log(
+            "world/contacts/fingertip_forces",
+            rr.Arrows3D(
+                origins=frame["sensed_positions"][active],
+                vectors=FORCE_SCALE * frame["sensed_forces"][active],
+                colors=[[220, 30, 30]],
+            ),
+        )
+        for key in ("eps_f", "eps_m"):
+            for source in ("sensed", "true"):
+                value = history[f"{key}_{source}"][tick - 1]
+                if np.isfinite(value):
+                    rec.log(f"residuals/{key}/{source}", rr.Scalars([value]))
+        if tick == 1:
+            rec.log("controller/mode", rr.TextLog(f"law {record.law}, {record.contacts} contacts"))
+    rec.set_time("tick", sequence=max(len(record.trace), 1))
+    rec.log(
+        "controller/outcome",
+        rr.TextLog(f"{record.outcome} after {record.ticks} ticks {record.reason}".strip()),
+    )
+    rec.disconnect()
+    return path

@@ -1,0 +1,470 @@
+"""One grasp-synthesis trial (the paper's Section VII procedure), deterministic in its seed.
+
+    record = run_trial(TrialConfig(object="towel_roll", contacts=2), seed=3)
+
+Phases: a randomised pre-grasp pose (:mod:`graspsim.pregrasp`), preshape, tare, guarded closing
+until every (virtual) finger senses contact, then the chosen control law at ``control_hz`` with
+the physics at the model's finer step, realised through the hybrid force-position QP.
+
+Gains (how the law's output becomes a contact speed): the law sees contact positions divided by
+the grasp's size ``L`` (the largest distance between the contacts when control starts), so its
+moment term is dimensionless and comparable to the force term; its output ``u`` is turned into a
+speed ``speed_gain · u`` (m/s per unit), capped at ``speed_cap`` per contact. With
+``speed_gain = 0.03`` a typical start (|u| ≈ 0.3 .. 1) moves the contacts at 1-2 cm/s, so the
+5-10 cm the contacts travel on the towel roll take a few hundred to a thousand 50 Hz ticks, the
+paper's time scale. Along the normal an admittance ``v_n = k_a (N - N*)`` regulates the sensed
+normal force ``N`` to the small inward setpoint ``N*``; ``k_a = 0.01 m/s/N`` with the finger
+servos' contact stiffness (≈ 500-1000 N/m) gives a force loop of a few ticks' time constant.
+
+Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positions in units of
+``L``) for ``converge_ticks`` consecutive ticks.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+
+from controllers import LAWS, Contacts, distribute_velocities, virtual_contacts
+from graspsim.contact_sensing import ContactSensor, SensedContacts
+from graspsim.ground_truth import collisions, object_axis, true_contacts
+from graspsim.hybrid_qp import N_ARM, HybridQP, QPWeights
+from graspsim.kinematics import RobotKinematics
+from graspsim.load_cell_noise import LoadCellNoise
+from graspsim.model_files import object_spec
+from graspsim.orientation import hand_orientation
+from graspsim.posing import arm_configuration_for_palm
+from graspsim.pregrasp import sample_pregrasp
+from graspsim.robot_index import FINGERS
+from graspsim.scene import Scene, SceneConfig, build_scene
+
+OUTCOMES = (
+    "converged",
+    "palm_collision",
+    "table_collision",
+    "contact_lost",
+    "joint_limit",
+    "timeout",
+    "unstable",
+)
+#: Virtual fingers: for 2 contacts F1 and F2 act together against F3 (paper, Experiment 1).
+FINGER_GROUPS = {2: ((0, 1), (2,)), 3: ((0,), (1,), (2,))}
+SPREAD_VAR = N_ARM
+INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
+ARM_VELOCITY_LIMIT = 1.0
+PREGRASP_DRAWS = 100
+HAND_VELOCITY_LIMIT = 1.5
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Everything a trial depends on besides its seed."""
+
+    object: str = "towel_roll"
+    contacts: int = 2
+    law: str = "approx_null_space"
+    law_params: dict = field(default_factory=dict)
+    control_hz: float = 50.0
+    max_ticks: int = 3000
+    force_setpoint: float = 1.0
+    admittance_gain: float = 0.01
+    speed_gain: float = 0.03
+    speed_cap: float = 0.02
+    f_tolerance: float = 0.05
+    m_tolerance: float = 0.05
+    converge_ticks: int = 25
+    contact_threshold: float = 0.1
+    lost_ticks: int = 10
+    limit_ticks: int = 100
+    closing_speed: float = 0.6
+    max_closing_s: float = 4.0
+    noise: bool = True
+    hold_object: bool = True
+
+    def __post_init__(self) -> None:
+        object_spec(self.object)
+        if self.contacts not in FINGER_GROUPS:
+            raise ValueError(f"contacts must be 2 or 3, got {self.contacts!r}")
+        if self.law not in LAWS:
+            raise ValueError(f"unknown law {self.law!r} (known: {', '.join(sorted(LAWS))})")
+        for name in ("control_hz", "force_setpoint", "speed_gain", "speed_cap"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if self.max_ticks <= 0:
+            raise ValueError(f"max_ticks must be positive, got {self.max_ticks!r}")
+
+
+@dataclass
+class TrialRecord:
+    """What a trial produced. ``to_json`` gives the experiments' record schema."""
+
+    seed: int
+    object: str
+    contacts: int
+    law: str
+    outcome: str
+    ticks: int
+    orientation_initial: float
+    orientation_final: float
+    eps_f_final: float
+    eps_m_final: float
+    eps_f_sensed_final: float
+    eps_m_sensed_final: float
+    grasp_size: float
+    final_contacts: list[dict]
+    wall_s: float
+    reason: str = ""
+    history: dict[str, list[float]] = field(default_factory=dict)
+    trace: list[dict] = field(default_factory=list, repr=False)
+
+    def to_json(self, with_history: bool = True) -> dict:
+        """A JSON-ready dict (no per-tick contact trace; the rerun recording holds that)."""
+        record = asdict(self)
+        record.pop("trace")
+        if not with_history:
+            record.pop("history")
+        return record
+
+
+@lru_cache(maxsize=4)
+def _scene_for(object_name: str) -> Scene:
+    return build_scene(SceneConfig(object=object_name))
+
+
+def _residuals(positions: np.ndarray, normals: np.ndarray, scale: float) -> tuple[float, float]:
+    """ε_f, ε_m (eqs. 1-2) with positions in units of ``scale``, moments about the centroid."""
+    f = normals.sum(axis=0)
+    r = (positions - positions.mean(axis=0)) / scale
+    m = np.cross(r, normals).sum(axis=0)
+    return 0.5 * float(f @ f), 0.5 * float(m @ m)
+
+
+def _group(
+    positions: np.ndarray, normals: np.ndarray, active: np.ndarray, contacts: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Virtual-finger positions and normals from the active physical fingers, or None."""
+    groups = [[i for i in g if active[i]] for g in FINGER_GROUPS[contacts]]
+    if any(not g for g in groups):
+        return None
+    pos = np.array([positions[g].mean(axis=0) for g in groups])
+    nsum = np.array([normals[g].sum(axis=0) for g in groups])
+    norms = np.linalg.norm(nsum, axis=1, keepdims=True)
+    if np.any(norms < 1e-9):
+        return None
+    return pos, nsum / norms
+
+
+class _Trial:
+    """The state of one running trial; :func:`run_trial` is its only user."""
+
+    def __init__(self, config: TrialConfig, seed: int) -> None:
+        self.config = config
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.scene = _scene_for(config.object)
+        self.model, self.data, self.robot = self.scene.model, self.scene.data, self.scene.robot
+        self.kin = RobotKinematics(self.scene.config.base_pos, self.scene.config.base_quat)
+        self.tip_frames = [self.kin.frame_id(f"{f}_tip_site") for f in FINGERS]
+        self.dt = 1.0 / config.control_hz
+        self.substeps = max(1, round(self.dt / self.model.opt.timestep))
+        noise = LoadCellNoise(self.rng, enabled=config.noise)
+        self.sensor = ContactSensor(self.model, self.robot, noise, config.contact_threshold)
+        n_hand = 4
+        self.qp = HybridQP(
+            lower=self.kin.lower,
+            upper=self.kin.upper,
+            velocity_limit=np.r_[
+                np.full(N_ARM, ARM_VELOCITY_LIMIT), np.full(n_hand, HAND_VELOCITY_LIMIT)
+            ],
+            dt=self.dt,
+            posture=np.zeros(N_ARM),
+            weights=QPWeights(),
+        )
+        self.q_target = np.zeros(self.model.nu)
+        self.history: dict[str, list[float]] = {
+            "eps_f_sensed": [],
+            "eps_m_sensed": [],
+            "eps_f_true": [],
+            "eps_m_true": [],
+        }
+        self.trace: list[dict] = []
+
+    # -- phases ---------------------------------------------------------------------------------
+
+    def start(self) -> str:
+        """Pre-grasp, preshape, tare; returns '' or a failure reason."""
+        cfg, scene = self.config, self.scene
+        obj = object_spec(cfg.object)
+        centre = np.array([*scene.config.object_xy, scene.config.table_pos[2] + obj.half_height])
+        data, robot = self.data, self.robot
+        for _ in range(PREGRASP_DRAWS):
+            pre = sample_pregrasp(
+                self.rng, obj, centre, cfg.contacts, np.asarray(scene.config.base_pos[:2])
+            )
+            hand = np.zeros(8)
+            hand[[0, 3]] = pre.spread
+            arm, error = arm_configuration_for_palm(self.kin, pre.palm, hand)
+            if error > 1e-3:
+                continue
+            scene.reset(arm)
+            data.qpos[robot.hand_qpos[[0, 3]]] = pre.spread
+            mujoco.mj_forward(self.model, data)
+            hits = collisions(scene)
+            touching = true_contacts(scene).touching.any()
+            if not (hits.palm_object or hits.robot_table or touching):
+                break
+        else:
+            return f"no reachable, collision-free pre-grasp pose in {PREGRASP_DRAWS} draws"
+        scene.hold_object(cfg.hold_object)
+        self.q_target = np.r_[arm, pre.spread, 0.0, 0.0, 0.0]
+        data.ctrl[:] = self.q_target
+        self.qp.posture = arm.copy()
+        self._physics(0.2)
+        self.sensor.tare(data)
+        return ""
+
+    def close(self) -> str:
+        """Guarded closing of every finger until it senses contact; '' or a failure outcome."""
+        cfg = self.config
+        step = cfg.closing_speed * self.dt
+        for _ in range(round(cfg.max_closing_s / self.dt)):
+            sensed = self.sensor.read(self.data)
+            closing = ~sensed.active
+            if not closing.any():
+                return ""
+            inner = self.q_target[8:11]
+            inner[closing] = np.minimum(inner[closing] + step, self.kin.upper[[8, 11, 13]][closing])
+            self.data.ctrl[:] = self.q_target
+            self._physics_ticks(1)
+            if self._unstable():
+                return "unstable"
+            hits = collisions(self.scene)
+            if hits.palm_object:
+                return "palm_collision"
+            if hits.robot_table:
+                return "table_collision"
+        sensed = self.sensor.read(self.data)
+        if _group(sensed.positions, sensed.normals, sensed.active, cfg.contacts) is None:
+            return "contact_lost"
+        return ""
+
+    def control(self) -> tuple[str, int, float]:
+        """Run the law until an outcome; returns (outcome, ticks, grasp size)."""
+        cfg = self.config
+        law = LAWS[cfg.law]
+        groups = [list(g) for g in FINGER_GROUPS[cfg.contacts]]
+        sensed = self.sensor.read(self.data)
+        start = _group(sensed.positions, sensed.normals, sensed.active, cfg.contacts)
+        if start is None:
+            return "contact_lost", 0, float("nan")
+        pos0, _ = start
+        size = float(max(np.linalg.norm(a - b) for a in pos0 for b in pos0))
+        size = max(size, 1e-3)
+        converged_for = lost_for = at_limit_for = 0
+        for tick in range(1, cfg.max_ticks + 1):
+            sensed = self.sensor.read(self.data)
+            grouped = _group(sensed.positions, sensed.normals, sensed.active, cfg.contacts)
+            if grouped is None:
+                lost_for += 1
+                if lost_for > cfg.lost_ticks:
+                    return "contact_lost", tick, size
+            else:
+                lost_for = 0
+            eps_f, eps_m = _residuals(grouped[0], grouped[1], size) if grouped else (np.nan, np.nan)
+            velocities = np.zeros((len(FINGERS), 3))
+            if grouped is not None:
+                virtual = Contacts(grouped[0] / size, grouped[1])
+                u = law(virtual, **cfg.law_params)
+                speed = cfg.speed_gain * u
+                norms = np.linalg.norm(speed, axis=1, keepdims=True)
+                speed *= np.minimum(1.0, cfg.speed_cap / np.maximum(norms, 1e-12))
+                members = [[i for i in g if sensed.active[i]] for g in groups]
+                flat = [i for g in members for i in g]
+                physical = Contacts(sensed.positions[flat], sensed.normals[flat])
+                local_groups = []
+                offset = 0
+                for g in members:
+                    local_groups.append(list(range(offset, offset + len(g))))
+                    offset += len(g)
+                velocities[flat] = distribute_velocities(
+                    speed, local_groups, physical, project=True
+                )
+            self._track(sensed, velocities)
+            self._physics_ticks(1)
+            self._record(sensed, eps_f, eps_m, size)
+            if self._unstable():
+                return "unstable", tick, size
+            hits = collisions(self.scene)
+            if hits.palm_object:
+                return "palm_collision", tick, size
+            if hits.robot_table:
+                return "table_collision", tick, size
+            converged = (
+                grouped is not None
+                and np.sqrt(2 * eps_f) < cfg.f_tolerance
+                and np.sqrt(2 * eps_m) < cfg.m_tolerance
+            )
+            converged_for = converged_for + 1 if converged else 0
+            if converged_for >= cfg.converge_ticks:
+                return "converged", tick, size
+            at_limit_for = at_limit_for + 1 if self._at_limit() else 0
+            if at_limit_for >= cfg.limit_ticks:
+                return "joint_limit", tick, size
+        return "timeout", cfg.max_ticks, size
+
+    # -- per tick -------------------------------------------------------------------------------
+
+    def _track(self, sensed: SensedContacts, tangential: np.ndarray) -> None:
+        """Hybrid force-position step: QP over the joint velocities, integrate into targets."""
+        cfg = self.config
+        q = self.data.qpos[self.robot.robot_qpos]
+        self.kin.update(q)
+        active = np.flatnonzero(sensed.active)
+        normal_speed = np.clip(
+            cfg.admittance_gain * (sensed.normal_force - cfg.force_setpoint),
+            -cfg.speed_cap,
+            cfg.speed_cap,
+        )
+        jacobians = np.zeros((len(active), 3, self.kin.model.nv))
+        for row, i in enumerate(active):
+            jacobians[row] = self.kin.point_jacobian(self.tip_frames[i], sensed.positions[i])
+        targets = tangential[active] + normal_speed[active, None] * sensed.normals[active]
+        joint_targets = {
+            INNER_VARS[i]: cfg.closing_speed * 0.5 for i in range(3) if not sensed.active[i]
+        }
+        if cfg.contacts == 2:
+            joint_targets[SPREAD_VAR] = -2.0 * self.q_target[7]
+        full_target = self._full_target()
+        result = self.qp.solve(full_target, jacobians, targets, joint_targets)
+        self.q_target += result.reduced * self.dt
+        np.clip(self.q_target, self._ctrl_low, self._ctrl_high, out=self.q_target)
+        self.data.ctrl[:] = self.q_target
+
+    def _full_target(self) -> np.ndarray:
+        """The 15 joint targets (couplings applied) of the 11 actuator targets."""
+        return self.qp.coupling @ self.q_target
+
+    @property
+    def _ctrl_low(self) -> np.ndarray:
+        return self.model.actuator_ctrlrange[:, 0]
+
+    @property
+    def _ctrl_high(self) -> np.ndarray:
+        return self.model.actuator_ctrlrange[:, 1]
+
+    def _at_limit(self) -> bool:
+        margin = 1e-3
+        low, high = self._ctrl_low, self._ctrl_high
+        arm = self.q_target[:N_ARM]
+        return bool(np.any(arm <= low[:N_ARM] + margin) or np.any(arm >= high[:N_ARM] - margin))
+
+    def _physics(self, seconds: float) -> None:
+        for _ in range(round(seconds / self.model.opt.timestep)):
+            mujoco.mj_step(self.model, self.data)
+
+    def _physics_ticks(self, ticks: int) -> None:
+        model, data = self.model, self.data
+        for _ in range(ticks * self.substeps):
+            mujoco.mj_step(model, data)
+
+    def _unstable(self) -> bool:
+        data = self.data
+        return bool(
+            data.warning.number.any()
+            or not np.isfinite(data.qpos).all()
+            or not np.isfinite(data.qvel).all()
+        )
+
+    def _record(self, sensed: SensedContacts, eps_f: float, eps_m: float, size: float) -> None:
+        truth = true_contacts(self.scene)
+        grouped = _group(truth.positions, truth.normals, truth.touching, self.config.contacts)
+        true_f, true_m = _residuals(*grouped, size) if grouped else (np.nan, np.nan)
+        self.history["eps_f_sensed"].append(float(eps_f))
+        self.history["eps_m_sensed"].append(float(eps_m))
+        self.history["eps_f_true"].append(float(true_f))
+        self.history["eps_m_true"].append(float(true_m))
+        self.trace.append(
+            {
+                "sensed_positions": sensed.positions.copy(),
+                "sensed_normals": sensed.normals.copy(),
+                "sensed_active": sensed.active.copy(),
+                "sensed_forces": sensed.force_world.copy(),
+                "true_positions": truth.positions,
+                "true_normals": truth.normals,
+                "true_touching": truth.touching,
+                "qpos": self.data.qpos.copy(),
+            }
+        )
+
+    def orientation(self) -> float:
+        """Hand orientation now, from the true contacts (sensed if the truth lacks a finger)."""
+        truth = true_contacts(self.scene)
+        grouped = _group(truth.positions, truth.normals, truth.touching, self.config.contacts)
+        if grouped is None:
+            sensed = self.sensor.read(self.data)
+            grouped = _group(sensed.positions, sensed.normals, sensed.active, self.config.contacts)
+        if grouped is None:
+            return float("nan")
+        return hand_orientation(grouped[0], object_axis(self.scene))
+
+    def final_contacts(self) -> list[dict]:
+        """True final contacts per finger in the object frame."""
+        truth = true_contacts(self.scene)
+        rotation = self.data.xmat[self.scene.object_body].reshape(3, 3)
+        origin = self.data.xpos[self.scene.object_body]
+        contacts = []
+        for i, finger in enumerate(FINGERS):
+            if not truth.touching[i]:
+                continue
+            contacts.append(
+                {
+                    "finger": finger,
+                    "position": (rotation.T @ (truth.positions[i] - origin)).tolist(),
+                    "normal": (rotation.T @ truth.normals[i]).tolist(),
+                    "force": (rotation.T @ truth.forces[i]).tolist(),
+                }
+            )
+        return contacts
+
+
+def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
+    """Run one trial; the same (config, seed) gives the same record (wall time aside)."""
+    wall = time.perf_counter()
+    trial = _Trial(config, seed)
+    reason = trial.start()
+    outcome, ticks, size = ("unstable", 0, float("nan")) if reason else ("", 0, float("nan"))
+    orientation_initial = float("nan")
+    if not reason:
+        failure = trial.close()
+        orientation_initial = trial.orientation()
+        if failure:
+            outcome = failure
+        else:
+            outcome, ticks, size = trial.control()
+    history = trial.history
+    last = {key: (values[-1] if values else float("nan")) for key, values in history.items()}
+    return TrialRecord(
+        seed=seed,
+        object=config.object,
+        contacts=config.contacts,
+        law=config.law,
+        outcome=outcome,
+        ticks=ticks,
+        orientation_initial=orientation_initial,
+        orientation_final=trial.orientation(),
+        eps_f_final=last["eps_f_true"],
+        eps_m_final=last["eps_m_true"],
+        eps_f_sensed_final=last["eps_f_sensed"],
+        eps_m_sensed_final=last["eps_m_sensed"],
+        grasp_size=size,
+        final_contacts=trial.final_contacts(),
+        wall_s=time.perf_counter() - wall,
+        reason=reason,
+        history=history,
+        trace=trial.trace,
+    )

@@ -1,0 +1,142 @@
+"""The closed loop: QP layer, determinism, the rerun trace, the trial command line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import qpsolvers
+from rerun.chunk import RrdReader
+
+from experiments.trial import main as trial_main
+from graspsim.hybrid_qp import N_VARS, HybridQP, coupling_matrix
+from graspsim.recording import write_trace
+from graspsim.trial import TrialConfig, run_trial
+
+#: A towel-roll 2-contact start that the approximate null-space law brings to convergence.
+CONVERGING_SEED = 9
+
+
+@pytest.fixture(scope="module")
+def converging_record():
+    config = TrialConfig(object="towel_roll", contacts=2, max_ticks=1500)
+    return config, run_trial(config, CONVERGING_SEED)
+
+
+def test_coupling_matrix_keeps_hand_coupling():
+    qdot = coupling_matrix() @ np.arange(1.0, N_VARS + 1)
+    spread, inner1, outer1, spread2, inner2, outer2, inner3, outer3 = qdot[7:]
+    assert spread2 == spread
+    assert outer1 == pytest.approx(inner1 / 3)
+    assert outer2 == pytest.approx(inner2 / 3)
+    assert outer3 == pytest.approx(inner3 / 3)
+
+
+def _box_qp(active_bound: bool):
+    rng = np.random.default_rng(4)
+    lower, upper = -np.full(15, 3.0), np.full(15, 3.0)
+    qp = HybridQP(lower, upper, np.full(N_VARS, 1.0), dt=0.02, posture=np.zeros(7))
+    jacobians = rng.normal(size=(3, 3, 15))
+    targets = rng.normal(size=(3, 3)) * (5.0 if active_bound else 0.01)
+    return qp, np.zeros(15), jacobians, targets
+
+
+@pytest.mark.parametrize("active_bound", [False, True])
+def test_hybrid_qp_matches_a_fresh_qpsolvers_solution(active_bound):
+    qp, q, jacobians, targets = _box_qp(active_bound)
+    result = qp.solve(q, jacobians, targets)
+    assert result.bounded == active_bound
+    # The same QP, written out and solved from scratch by qpsolvers/OSQP.
+    rows = jacobians.reshape(-1, 15) @ qp.coupling
+    w = qp.weights
+    hessian = w.contact * rows.T @ rows + (w.posture * np.diag([1.0] * 7 + [0.0] * 4))
+    hessian += w.regularisation * np.eye(N_VARS)
+    gradient = -w.contact * rows.T @ targets.reshape(-1)
+    low, high = qp.bounds(q[qp._var_joint])
+    reference = qpsolvers.solve_qp(
+        hessian, gradient, lb=low, ub=high, solver="osqp", eps_abs=1e-9, eps_rel=1e-9
+    )
+    np.testing.assert_allclose(result.reduced, reference, atol=1e-4)
+
+
+def test_same_seed_same_record(converging_record):
+    config, first = converging_record
+    second = run_trial(config, CONVERGING_SEED)
+    a, b = first.to_json(), second.to_json()
+    a.pop("wall_s"), b.pop("wall_s")
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+
+
+def test_towel_roll_two_contacts_converges_orthogonal_to_axis(converging_record):
+    _, record = converging_record
+    assert record.outcome == "converged"
+    assert abs(record.orientation_final - np.pi / 2) < 0.2
+    assert record.eps_f_final < 5e-3 and record.eps_m_final < 5e-3
+    assert {c["finger"] for c in record.final_contacts} == {"f1", "f2", "f3"}
+
+
+def test_rerun_trace_has_scene_contacts_and_series(converging_record, tmp_path):
+    config, record = converging_record
+    path = write_trace(record, config, tmp_path / "trace.rrd")
+    chunks = RrdReader(path).stream().to_chunks()
+    entities = {str(chunk.entity_path) for chunk in chunks}
+    for expected in (
+        "/world/bhand_palm/bhand_palm_shell",
+        "/world/towel_roll/towel_roll_body",
+        "/world/table/table_top",
+        "/world/wam_link3",
+        "/world/contacts/sensed_normals",
+        "/world/contacts/true_normals",
+        "/world/contacts/fingertip_forces",
+        "/residuals/eps_f/sensed",
+        "/residuals/eps_f/true",
+        "/residuals/eps_m/sensed",
+        "/residuals/eps_m/true",
+        "/controller/mode",
+        "/controller/outcome",
+    ):
+        assert expected in entities, expected
+    eps_rows = sum(c.num_rows for c in chunks if str(c.entity_path) == "/residuals/eps_f/true")
+    assert eps_rows == np.isfinite(record.history["eps_f_true"]).sum() > 0.9 * record.ticks
+
+
+def test_trial_command_writes_record(tmp_path, capsys):
+    out = tmp_path / "record.json"
+    assert trial_main(["--seed", str(CONVERGING_SEED), "--max-ticks", "50", "--out", str(out)]) == 0
+    record = json.loads(out.read_text())
+    for key in (
+        "seed",
+        "object",
+        "contacts",
+        "law",
+        "outcome",
+        "ticks",
+        "orientation_initial",
+        "orientation_final",
+        "eps_f_final",
+        "eps_m_final",
+        "final_contacts",
+        "wall_s",
+    ):
+        assert key in record
+    assert "after" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--object", "banana"],
+        ["--law", "nonsense"],
+        ["--seed", "-1"],
+        ["--max-ticks", "0"],
+        ["--rate", "nan"],
+        ["--out", "/nonexistent-folder/record.json"],
+    ],
+)
+def test_trial_command_rejects_bad_input(argv, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        trial_main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error" in err[0]
