@@ -47,7 +47,7 @@ def run_once(config: TrialConfig, seed: int) -> tuple[float, dict, int, int]:
         trial.start()
         trial.close()
         control_start = time.perf_counter()
-        outcome, ticks, _ = trial.control()
+        _, ticks, _ = trial.control()
         control_wall = time.perf_counter() - control_start
     finally:
         trial_module.LAWS = original_laws

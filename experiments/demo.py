@@ -88,7 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.object}: {args.seconds:.1f} s simulated, fingers closed to {FINGER_CLOSE_TARGET}")
     print(f"{'finger':6} {'Fx':>8} {'Fy':>8} {'Fz':>8} {'|F| N':>8}   (world frame, on the tip)")
     for finger, force in zip(FINGERS, cells.contact_wrench_world(data)[:, :3], strict=True):
-        print(f"{finger:6} {force[0]:8.3f} {force[1]:8.3f} {force[2]:8.3f} {np.linalg.norm(force):8.3f}")
+        print(
+            f"{finger:6} {force[0]:8.3f} {force[1]:8.3f} {force[2]:8.3f}"
+            f" {np.linalg.norm(force):8.3f}"
+        )
     print(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
     return 0
 

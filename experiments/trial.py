@@ -34,7 +34,7 @@ def build_parser() -> OneLineParser:
         "--object",
         type=object_name,
         default="towel_roll",
-        help="towel_roll, squirt_bottle (squirt) or detergent_bottle (detergent); default towel_roll",
+        help="towel_roll (default), squirt_bottle (squirt) or detergent_bottle (detergent)",
     )
     parser.add_argument(
         "--contacts",
@@ -106,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     record = run_trial(config, args.seed)
     print(
         f"{record.object} contacts={record.contacts} law={record.law} seed={record.seed}: "
-        f"{record.outcome}{f' ({record.reason})' if record.reason else ''} after {record.ticks} ticks"
+        f"{record.outcome}{f' ({record.reason})' if record.reason else ''}"
+        f" after {record.ticks} ticks"
     )
     print(
         f"orientation {record.orientation_initial:.3f} -> {record.orientation_final:.3f} rad; "

@@ -4,10 +4,12 @@ The object's pose is known as if from vision. The palm faces the object along a 
 approach, a few millimetres to centimetres outside the object's bounding cylinder, rolled about
 the approach at random and shifted across the fingers' plane at random. Draws whose open hand
 would already touch the object or the table are rejected by the trial (a planner with the
-object's model from vision does the same). For two contacts the roll sets the initial angle between the contact line
-(F3 to F1/F2, the palm's y axis) and the major axis, so it is drawn broadly over [0, π/2] (Fig. 4a);
-for three contacts the angle between the palm normal and the major axis is drawn near 1 rad
-(Fig. 6a).
+object's model from vision does the same). For two contacts the roll, which sets the initial
+angle between the contact line (F3 to F1/F2, the palm's y axis) and the major axis, is drawn over
+[0, π/2] as in Fig. 4a; for three contacts the angle between the palm normal and the major axis
+is drawn near 1 rad (Fig. 6a). Known limitation: with open fingers only 0.126 m apart, the
+collision-free draws that survive for the towel roll have the contact line near π/2 (measured
+initial orientations 1.35-1.57 rad), so Fig. 4a's broad start is not reproduced yet.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from controllers import LAWS, Contacts, distribute_velocities, virtual_contacts
+from controllers import LAWS, Contacts, distribute_velocities
 from graspsim.contact_sensing import ContactSensor, SensedContacts
 from graspsim.ground_truth import collisions, object_axis, true_contacts
 from graspsim.hybrid_qp import N_ARM, HybridQP, QPWeights

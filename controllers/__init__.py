@@ -1,0 +1,64 @@
+"""Grasp control laws of Platt, Grupen & Fagg, "Grasp Control: Theory and Experiments".
+
+Pure numpy/scipy. Conventions in DESIGN.md: outward normals, shape operators dn = S dr,
+residuals about the contact centroid, Cartesian tangential velocities (k, 3), v_i · n_i = 0.
+
+    from controllers import Contacts, LAWS, residuals
+    v = LAWS["approx_null_space"](Contacts(r, n))       # eq. (25)
+"""
+
+from controllers.approx_null_space_law import approx_null_space_law
+from controllers.contacts import Contacts
+from controllers.force_closure import (
+    contact_wrenches,
+    ferrari_canny,
+    force_closure_margin,
+    is_force_closure,
+)
+from controllers.force_law import force_law
+from controllers.frames import common_tangent_frames, rotate_basis, tangent_basis
+from controllers.laws import LAWS, Law
+from controllers.moment_law import moment_law
+from controllers.null_space_law import null_space_law
+from controllers.opposition import escape_velocities, is_parallel_opposition, with_escape
+from controllers.residuals import eps_f, eps_m, force_residual, moment_residual, residuals
+from controllers.simulate import Trajectory, random_starts, simulate
+from controllers.surfaces import Capsule, Ellipsoid, Sphere, Superellipsoid, Surface
+from controllers.switching_law import switching_law
+from controllers.virtual_fingers import distribute_velocities, virtual_contacts
+
+__all__ = [
+    "LAWS",
+    "Capsule",
+    "Contacts",
+    "Ellipsoid",
+    "Law",
+    "Sphere",
+    "Superellipsoid",
+    "Surface",
+    "Trajectory",
+    "approx_null_space_law",
+    "common_tangent_frames",
+    "contact_wrenches",
+    "distribute_velocities",
+    "eps_f",
+    "eps_m",
+    "escape_velocities",
+    "ferrari_canny",
+    "force_closure_margin",
+    "force_law",
+    "force_residual",
+    "is_force_closure",
+    "is_parallel_opposition",
+    "moment_law",
+    "moment_residual",
+    "null_space_law",
+    "random_starts",
+    "residuals",
+    "rotate_basis",
+    "simulate",
+    "switching_law",
+    "tangent_basis",
+    "virtual_contacts",
+    "with_escape",
+]

@@ -1,0 +1,29 @@
+"""Switching grasp controller, eq. (18): u̇_a = u̇_f + N_a u̇_m."""
+
+from __future__ import annotations
+
+from controllers._linalg import Array, rowdot
+from controllers._terms import force_term, moment_term
+from controllers.contacts import Contacts
+from controllers.opposition import with_escape
+
+#: Default switching threshold on |f| (dimensionless: f is a sum of unit normals).
+BETA = 1e-3
+
+
+def switching_law(contacts: Contacts, *, beta: float = BETA, escape: bool = True) -> Array:
+    """Eq. (18): u̇_a = u̇_f + N_a u̇_m with N_a = 1 if |f| <= β, else 0.
+
+    u̇_f is eq. (3) and u̇_m is eq. (6). The paper's displayed definition of N_a has the two
+    cases swapped (it reads "1 if |f| > β"); its text and the proof of Theorem 4 use
+    N_a = 0 for |f| > β and N_a = 1 for |f| <= β, which is what is implemented: the moment law
+    runs only near force equilibrium. ``escape`` applies eq. (5). Returns (..., k, 3).
+    """
+    f, v_f = force_term(contacts)
+    _, v_m = moment_term(contacts)
+    if f.ndim == 1:  # a single contact set
+        v = v_f + v_m if float(f @ f) <= beta * beta else v_f
+    else:
+        on = rowdot(f, f) <= beta * beta
+        v = v_f + on[..., None, None] * v_m
+    return with_escape(contacts, v, escape)

@@ -1,0 +1,218 @@
+"""Intrinsic contact sensing on the spherical fingertips: contact point and object normal from the
+six-axis load cell reading and the fingertip's known geometry.
+
+Method: A. Bicchi, J. K. Salisbury and D. L. Brock, "Contact sensing from force measurements",
+Int. J. Robotics Research 12(3), 1993 (intrinsic contact sensing). A soft-finger contact transmits
+a force ``f`` through the contact point ``p`` on the fingertip surface and a pure torsional moment
+``τ_n`` about the surface normal there; the load cell measures the resulting wrench about its own
+origin. For a fingertip pad that is a sphere of radius ``R`` centred on the cell's site ``c``,
+``p = c + R s`` with ``s`` the pad's outward unit normal, and the measured moment about ``c`` is
+
+    τ = R s × f + τ_n s.                                                        (soft finger)
+
+Three equations, three unknowns (``s`` on the unit sphere and ``τ_n``). Bicchi et al. solve the
+general surface numerically; for the sphere the solution is closed form. With ``F = |f|``,
+``u = f / F``, ``a = s·u`` and ``s = a u + s⊥``:
+
+- along ``u``: ``τ·u = τ_n a``;
+- across ``u``: ``τ⊥ = R F (s⊥ × u) + τ_n s⊥``, a scaled rotation of ``s⊥`` in the plane normal
+  to ``u``, so ``|τ⊥|² = (R²F² + τ_n²)(1 − a²)``.
+
+Eliminating ``τ_n = (τ·u)/a`` gives a quadratic in ``x = a²``,
+
+    R²F² x² + (|τ|² − R²F²) x − (τ·u)² = 0,
+
+with exactly one root in [0, 1] (the polynomial is ``−(τ·u)² ≤ 0`` at 0 and ``|τ⊥|² ≥ 0`` at 1).
+The object pushes on the fingertip, so ``f·s < 0`` and ``a = −√x``; then ``τ_n = (τ·u)/a`` and,
+inverting the scaled rotation,
+
+    s⊥ = (τ_n τ⊥ + R f × τ) / (τ_n² + R²F²).
+
+With ``τ_n = 0`` this is the classic line-of-action construction (the line of ``f`` intersected
+with the sphere, on the side the force pushes into). No iteration is needed: the per-tick cost
+is a few dozen vectorised numpy operations for the three fingers together (about 30 µs).
+
+The object's OUTWARD normal at the contact is ``−s`` (DESIGN.md convention), the pressing force is
+``N = −f·s = −a F ≥ 0``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from graspsim.load_cell_noise import LoadCellNoise
+from graspsim.load_cells import FingertipLoadCells, raw_readings, site_rotations
+from graspsim.robot_index import RobotIndex
+
+#: Default force magnitude (N) above which a fingertip counts as in contact.
+DEFAULT_CONTACT_THRESHOLD = 0.1
+#: Guards of the divisions (N, N²·m², and s·u) far below any physical reading: a zero or
+#: inconsistent reading gives finite numbers (and is inactive), a real one is unchanged to 1e-9.
+_FORCE_EPS = 1e-15
+_MOMENT2_EPS = 1e-30
+_A_EPS = 1e-9
+#: ``vec(f ⊗ τ) @ _LEVI_CIVITA = f × τ`` (row-major vec of the outer product).
+_LEVI_CIVITA = np.zeros((9, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[3 * _i + _j, _k] = 1.0
+    _LEVI_CIVITA[3 * _j + _i, _k] = -1.0
+
+
+@dataclass
+class SensedContacts:
+    """What the fingertip cells tell about the contacts, one row per finger (FINGERS order).
+
+    Attributes:
+        positions: ``(3, 3)`` world contact points on the pad surfaces.
+        normals: ``(3, 3)`` unit OUTWARD normals of the object at the contacts (world), i.e. minus
+            the pad's outward normal at the contact point.
+        normal_force: ``(3,)`` pressing force ``N = −f·s`` (N), ``≥ 0``; ``|f|`` when inactive.
+        force_world: ``(3, 3)`` force the object applies to each fingertip (world).
+        torsion: ``(3,)`` torsional moment (N·m) the object applies about the pad's outward normal.
+        active: ``(3,)`` whether ``|f|`` exceeds the threshold. For inactive fingers the point and
+            normal are those of a frictionless contact along the measured force (``s = −f/|f|``),
+            or the pad's tip (site +z) if the force is exactly zero, and ``torsion`` is 0.
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    normal_force: np.ndarray
+    force_world: np.ndarray
+    torsion: np.ndarray
+    active: np.ndarray
+
+
+def sense_contacts(
+    wrench_site: np.ndarray,
+    site_pos: np.ndarray,
+    site_rot: np.ndarray,
+    radius: float,
+    threshold: float = DEFAULT_CONTACT_THRESHOLD,
+) -> SensedContacts:
+    """Intrinsic contact sensing (Bicchi, Salisbury & Brock 1993) on spherical fingertips.
+
+    Args:
+        wrench_site: ``(k, 6)`` [force, moment] the environment applies to each fingertip, in the
+            site frame, the moment about the site (the sphere's centre), as given by
+            :meth:`graspsim.load_cells.FingertipLoadCells.contact_wrench`.
+        site_pos: ``(k, 3)`` world positions of the sites (sphere centres).
+        site_rot: ``(k, 3, 3)`` world-from-site rotations.
+        radius: pad sphere radius ``R`` (m).
+        threshold: force magnitude (N) above which a finger counts as in contact.
+
+    Returns:
+        The sensed contacts; see :class:`SensedContacts` and the module docstring for the solution.
+    """
+    wrench = np.asarray(wrench_site, dtype=float).reshape(-1, 2, 3)
+    r = float(radius)
+    # The solution is frame-invariant: work in the world frame from the start. One product
+    # rotates force and moment together: rows of ``ft`` are (f, τ) of each finger, world frame.
+    ft = np.matmul(wrench, np.asarray(site_rot).transpose(0, 2, 1))
+    f = ft[:, 0]
+    gram = np.matmul(ft, ft.transpose(0, 2, 1))  # [[f·f, f·τ], [τ·f, τ·τ]]
+    f2, tf, t2 = gram[:, 0, 0], gram[:, 0, 1], gram[:, 1, 1]
+    force = np.sqrt(f2)
+    active = force > threshold
+    inv_force = 1.0 / (force + _FORCE_EPS)
+    tf_u = tf * inv_force  # τ·u
+    big_a = r * r * f2 + _MOMENT2_EPS  # R²F² (kept > 0)
+    big_b = t2 - big_a  # |τ|² − R²F²
+    # Positive root of A x² + B x − C = 0 with C = (τ·u)², so √(B² + 4AC) = hypot(B, 2R τ·f).
+    # B = τ_n² − R²N² < 0 wherever the torsion is below R times the pressing force (torsional
+    # friction is far smaller), so this form has no cancellation where contacts live; it loses
+    # digits only for B > 0 and x tiny, a force nearly tangent to the pad.
+    x = (np.hypot(big_b, (2.0 * r) * tf) - big_b) / (2.0 * big_a)
+    a = -np.sqrt(x)  # s·u < 0: the object pushes the pad (x ≤ 1 up to round-off)
+    tau_n = tf_u / (a - _A_EPS)
+    den = 1.0 / (tau_n * tau_n + big_a)
+    # s = a u + g (τ − (τ·u) u) + h f × τ, with g = τ_n / (τ_n² + R²F²), h = R / (τ_n² + R²F²):
+    # one product of the coefficients with the rows (f, τ, vec(f ⊗ τ)) and the Levi-Civita map.
+    g = tau_n * den
+    coef = np.array([(a - g * tf_u) * inv_force, g, r * den]).T[:, None, :]
+    cross = (f[:, :, None] * ft[:, 1, None, :]).reshape(-1, 1, 9) @ _LEVI_CIVITA
+    s = np.matmul(coef, np.concatenate([ft, cross], axis=1))[:, 0]
+    normal_force = -a * force
+    if np.count_nonzero(active) < len(active):
+        # Inactive: a frictionless contact along the force, or the pad tip without any force.
+        fallback = -f * inv_force[:, None]
+        no_force = f2 == 0.0
+        if np.count_nonzero(no_force):
+            fallback[no_force] = np.asarray(site_rot)[no_force, :, 2]
+        s = np.where(active[:, None], s, fallback)
+        tau_n = np.where(active, tau_n, 0.0)
+        normal_force = np.where(active, normal_force, force)
+    return SensedContacts(
+        positions=site_pos + r * s,
+        normals=-s,
+        normal_force=normal_force,
+        force_world=f,
+        torsion=tau_n,
+        active=active,
+    )
+
+
+class ContactSensor:
+    """The robot's contact sense: the three fingertip cells, their noise, intrinsic sensing.
+
+    ``tare(data)`` out of contact (as the paper does before each trial), then ``read(data)`` every
+    control tick: raw cell readings, corrupted by ``noise`` if given, tared and weight-compensated
+    by :class:`graspsim.load_cells.FingertipLoadCells`, then :func:`sense_contacts`.
+
+    Args:
+        model: the compiled model (scene or robot alone).
+        robot: its name maps.
+        noise: a :class:`LoadCellNoise`, or None for ideal cells.
+        threshold: force (N) above which a finger counts as in contact.
+        radius: pad radius (m); by default the model's fingertip sphere radius.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        robot: RobotIndex,
+        noise: LoadCellNoise | None = None,
+        threshold: float = DEFAULT_CONTACT_THRESHOLD,
+        radius: float | None = None,
+    ) -> None:
+        self.robot = robot
+        self.cells = FingertipLoadCells(model, robot)
+        self.noise = noise
+        self.threshold = float(threshold)
+        self.radius = float(model.geom_size[robot.tip_geoms[0], 0]) if radius is None else radius
+
+    def raw(self, data: mujoco.MjData) -> np.ndarray:
+        """``(3, 6)`` raw readings as the cells report them (noise and bias included)."""
+        raw = raw_readings(data, self.robot)
+        return raw if self.noise is None else self.noise.corrupt(raw)
+
+    def tare(self, data: mujoco.MjData, samples: int = 10) -> None:
+        """Zero the cells now (no contact assumed), averaging ``samples`` readings.
+
+        The readings are drawn at this one instant, i.e. the hand is assumed still during the
+        tare, as when the real cells are averaged before a trial.
+
+        Same arithmetic as :meth:`FingertipLoadCells.tare`, but on the readings the cells report
+        (with their bias and noise), so the tare removes the bias as on the real robot.
+        """
+        raw = self.raw(data)
+        for _ in range(samples - 1):
+            raw = raw + self.raw(data)
+        rotations = site_rotations(data, self.robot)
+        self.cells.bias = raw / samples + self.cells.weight_site(rotations)
+
+    def contact_wrench(self, data: mujoco.MjData) -> np.ndarray:
+        """``(3, 6)`` tared, weight-compensated, noisy contact wrench of each tip (site frame)."""
+        return self.cells.contact_wrench(data, raw=self.raw(data))
+
+    def read(self, data: mujoco.MjData) -> SensedContacts:
+        """Sense the contacts of every fingertip now."""
+        return sense_contacts(
+            self.contact_wrench(data),
+            data.site_xpos[self.robot.tip_sites],
+            site_rotations(data, self.robot),
+            self.radius,
+            self.threshold,
+        )

@@ -1,0 +1,230 @@
+"""The laws: tangency, batch = single, paper form = Cartesian form, basis independence,
+descent checked by finite differences, the projector design choice, parallel opposition."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers import (
+    LAWS,
+    Contacts,
+    Ellipsoid,
+    Sphere,
+    eps_f,
+    eps_m,
+    escape_velocities,
+    is_parallel_opposition,
+    rotate_basis,
+    tangent_basis,
+)
+from controllers.approx_null_space_law import ns_projector_apply
+from controllers.paper_form import jacobians, null_projector, paper_velocities
+
+NAMES = sorted(LAWS)
+
+
+def random_contacts(rng: np.random.Generator, k: int) -> Contacts:
+    surf = Ellipsoid(rng.uniform(0.4, 1.0, 3))
+    return surf.contacts(surf.sample(rng, (k,)))
+
+
+def cases(n: int = 40, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return [random_contacts(rng, k) for k in (2, 3, 4) for _ in range(n // 3 + 1)]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_tangential_and_batched(name):
+    cs = cases()
+    for c in cs:
+        v = LAWS[name](c)
+        assert v.shape == c.positions.shape
+        assert np.abs(np.sum(v * c.normals, axis=-1)).max() < 1e-12
+    # batched evaluation equals one-by-one evaluation
+    same_k = [c for c in cs if c.k == 3]
+    batch = Contacts(
+        np.stack([c.positions for c in same_k]),
+        np.stack([c.normals for c in same_k]),
+        np.stack([c.shape_operators for c in same_k]),
+    )
+    vb = LAWS[name](batch)
+    for i, c in enumerate(same_k):
+        assert np.allclose(vb[i], LAWS[name](c), atol=1e-14)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_paper_form_matches_and_basis_independence(name):
+    rng = np.random.default_rng(1)
+    for c in cases(30, seed=2):
+        v = LAWS[name](c)
+        base = tangent_basis(c.normals)
+        for _ in range(3):
+            b = rotate_basis(base, rng.uniform(0, 2 * np.pi, c.k))
+            assert np.allclose(np.cross(b[:, 0], b[:, 1]), c.normals, atol=1e-12)
+            vp = paper_velocities(name, c, b)
+            assert np.allclose(vp, v, atol=1e-10), (name, c.k)
+
+
+def test_force_law_is_exact_gradient_on_unit_sphere():
+    """Eq. (3) = −∂ε_f/∂u on the unit sphere (K = I), by central differences."""
+    rng = np.random.default_rng(3)
+    s = Sphere(1.0)
+    for k in (2, 3):
+        x = s.sample(rng, (k,))
+        c = s.contacts(x)
+        v = LAWS["force"](c)
+        b = tangent_basis(c.normals)
+        h = 1e-6
+        grad = np.zeros((k, 3))
+        for i in range(k):
+            for a in range(2):
+                xp, xm = x.copy(), x.copy()
+                xp[i] = np.cos(h) * x[i] + np.sin(h) * b[i, a]  # geodesic step
+                xm[i] = np.cos(h) * x[i] - np.sin(h) * b[i, a]
+                d = (eps_f(s.contacts(xp)) - eps_f(s.contacts(xm))) / (2 * h)
+                grad[i] += d * b[i, a]
+        assert np.allclose(v, -grad, atol=1e-8)
+
+
+def test_force_law_descends_on_convex_surfaces():
+    rng = np.random.default_rng(4)
+    surf = Ellipsoid((0.5, 0.7, 1.0))
+    for _ in range(30):
+        x = surf.sample(rng, (int(rng.integers(2, 4)),))
+        c = surf.contacts(x)
+        v = LAWS["force"](c)
+        h = 1e-6
+        d = (eps_f(surf.contacts(surf.project(x + h * v))) - eps_f(c)) / h
+        f = c.normals.sum(0)
+        pf = f - np.sum(f * c.normals, 1, keepdims=True) * c.normals
+        predicted = -np.einsum("ki,kij,kj->", pf, c.shape_operators, pf)
+        assert d <= 1e-6 and np.isclose(d, predicted, rtol=1e-3, atol=1e-7)
+
+
+def test_moment_law_is_exact_gradient_under_planar_assumption():
+    """With frozen normals (contacts on planes) and f = 0, eq. (6) = −∂ε_m/∂u."""
+    rng = np.random.default_rng(5)
+    for k in (2, 3):
+        if k == 2:
+            n0 = rng.standard_normal(3)
+            n = np.stack([n0, -n0]) / np.linalg.norm(n0)
+        else:
+            axis = rng.standard_normal(3)
+            b = tangent_basis(axis / np.linalg.norm(axis))
+            th = 2 * np.pi * np.arange(3) / 3 + rng.uniform(0, 1)
+            n = np.cos(th)[:, None] * b[0] + np.sin(th)[:, None] * b[1]
+        x = rng.standard_normal((k, 3))
+        c = Contacts(x, n)
+        v = LAWS["moment"](c)
+        bases = tangent_basis(n)
+        h = 1e-6
+        grad = np.zeros((k, 3))
+        for i in range(k):
+            for a in range(2):
+                xp, xm = x.copy(), x.copy()
+                xp[i] += h * bases[i, a]
+                xm[i] -= h * bases[i, a]
+                d = (eps_m(Contacts(xp, n)) - eps_m(Contacts(xm, n))) / (2 * h)
+                grad[i] += d * bases[i, a]
+        assert np.allclose(v, -grad, atol=1e-7)
+
+
+def test_null_space_law_keeps_first_order_force_descent():
+    """Eq. (7): the moment term is invisible to ε_f to first order (true curvature)."""
+    rng = np.random.default_rng(6)
+    surf = Ellipsoid((0.6, 0.8, 1.0))
+    for _ in range(20):
+        x = surf.sample(rng, (int(rng.integers(2, 4)),))
+        c = surf.contacts(x)
+        h = 1e-6
+
+        def rate(v, x=x, c=c, h=h):
+            return (eps_f(surf.contacts(surf.project(x + h * v))) - eps_f(c)) / h
+
+        d_ns, d_f = rate(LAWS["null_space"](c)), rate(LAWS["force"](c))
+        assert np.isclose(d_ns, d_f, rtol=1e-3, atol=1e-6)
+        moment_only = LAWS["null_space"](c) - LAWS["force"](c)
+        assert abs(rate(moment_only)) < 1e-5 * (1 + np.abs(moment_only).max())
+
+
+def test_null_space_law_needs_shape_operators():
+    c = Contacts([[0, 0, 1.0], [0.1, 0, -1.0]], [[0, 0, 1.0], [0, 0, -1.0]])
+    with pytest.raises(ValueError, match="shape_operators"):
+        LAWS["null_space"](c)
+
+
+def test_switching_law_switches_at_beta():
+    c = Contacts(
+        [[0.2, 0, 1.0], [0, 0, -1.0]],
+        [[0.01, 0, 1.0], [0, 0, -1.0]] / np.array([[np.hypot(0.01, 1)], [1.0]]),
+    )
+    fnorm = np.linalg.norm(c.normals.sum(0))
+    force, moment = LAWS["force"](c), LAWS["moment"](c)
+    assert np.allclose(LAWS["switching"](c, beta=fnorm * 0.99), force)
+    assert np.allclose(LAWS["switching"](c, beta=fnorm * 1.01), force + moment)
+
+
+def near_antipodal(f_size: float) -> Contacts:
+    """Two contacts with normals ±z tilted so |f| = f_size, offset so that m ≠ 0."""
+    t = np.arcsin(f_size / 2)
+    n1 = np.array([np.sin(t), 0, np.cos(t)])
+    n2 = np.array([np.sin(t), 0, -np.cos(t)])
+    return Contacts([[0.3, 0.2, 1.0], [-0.3, -0.2, -1.0]], np.stack([n1, n2]))
+
+
+def test_approx_projector_strict_is_exact_orthogonal_projector():
+    rng = np.random.default_rng(7)
+    for c in cases(20, seed=8):
+        jf, _, _ = jacobians(c)
+        n_exact = null_projector(jf)
+        assert np.allclose(n_exact @ n_exact, n_exact, atol=1e-10)
+        y = rng.standard_normal((c.k, 3))
+        y -= np.sum(y * c.normals, 1, keepdims=True) * c.normals
+        py = ns_projector_apply(c.normals, y, damping=0.0)
+        assert np.allclose(py.sum(0), 0, atol=1e-10)  # Ĵ_f N y = 0
+        assert np.allclose(ns_projector_apply(c.normals, py, damping=0.0), py, atol=1e-10)
+
+
+def test_approx_projector_design_choice_near_singular():
+    """The damped projector lets the moment term through as f → 0; the strict one cuts its
+    in-plane part for every f ≠ 0 (the reason for the choice, see approx_null_space_law)."""
+    for fs in (1e-2, 1e-4, 1e-6):
+        c = near_antipodal(fs)
+        moment = LAWS["moment"](c)
+        damped = LAWS["approx_null_space"](c) - LAWS["force"](c)
+        strict = LAWS["approx_null_space"](c, damping=0.0) - LAWS["force"](c)
+        kept_damped = np.linalg.norm(damped) / np.linalg.norm(moment)
+        kept_strict = np.linalg.norm(strict) / np.linalg.norm(moment)
+        assert kept_damped > 0.99
+        assert kept_strict < 0.75
+    # far from the singularity the damped projector is the strict one up to O(λ²) leakage
+    c = Contacts([[1.0, 0, 0], [0, 1.0, 0]], [[1.0, 0, 0], [0, 1.0, 0]])
+    y = LAWS["moment"](c)
+    d = ns_projector_apply(c.normals, y, 0.1) - ns_projector_apply(c.normals, y, 0.0)
+    assert np.linalg.norm(d) <= 0.01 * np.linalg.norm(y) + 1e-15
+
+
+def test_parallel_opposition_detection_and_escape():
+    # two contacts on the flat face z = 1: normals equal, f = 2 e_z
+    c = Contacts([[0.2, 0.1, 1.0], [-0.1, 0.0, 1.0]], [[0, 0, 1.0], [0, 0, 1.0]])
+    assert is_parallel_opposition(c)
+    esc = escape_velocities(c)
+    assert np.allclose(esc, [[0.15, 0.05, 0], [-0.15, -0.05, 0]])  # eq. (5): away from c_S
+    for name in NAMES:
+        cc = c.with_shape_operators(np.zeros((2, 3, 3))) if name == "null_space" else c
+        assert np.allclose(LAWS[name](cc), esc)  # escape on by default for every law
+    # without eq. (5) the force-residual gradient vanishes: the force law is stuck
+    assert np.abs(LAWS["force"](c, escape=False)).max() < 1e-15
+    assert np.abs(LAWS["switching"](c, escape=False)).max() < 1e-15
+    # 2 + 1 contacts on opposite faces: |f| = 1, parallel opposition; singleton stays
+    c3 = Contacts(
+        [[0.2, 0, 1.0], [-0.2, 0, 1.0], [0.0, 0.1, -1.0]], [[0, 0, 1.0], [0, 0, 1.0], [0, 0, -1.0]]
+    )
+    assert is_parallel_opposition(c3)
+    assert np.allclose(escape_velocities(c3), [[0.2, 0, 0], [-0.2, 0, 0], [0, 0, 0]])
+    # antipodal pair (f = 0) and nearly antipodal pairs are NOT parallel opposition
+    assert not is_parallel_opposition(near_antipodal(1e-7))
+    assert not is_parallel_opposition(
+        Contacts([[0, 0, 1.0], [0, 0, -1.0]], [[0, 0, 1.0], [0, 0, -1]])
+    )
