@@ -1,6 +1,6 @@
 """Benchmark of one towel-roll trial: per-tick cost split and the ratio to bare physics.
 
-    python benchmarks/bench_trial.py [--seed 9] [--repeats 3]
+    python benchmarks/bench_trial.py [--seed 4] [--repeats 3]
 
 Prints, per controller tick, the median time spent in sensing, the control law, the QP layer
 (Pinocchio Jacobians + solve), physics (mj_step x substeps) and the rest (outcome checks, ground
@@ -68,7 +68,7 @@ def bare_physics(config: TrialConfig, seed: int, steps: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seed", type=int, default=9)
+    parser.add_argument("--seed", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     config = TrialConfig(object="towel_roll", contacts=2, max_ticks=1500)

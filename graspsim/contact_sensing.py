@@ -200,8 +200,7 @@ class ContactSensor:
         raw = self.raw(data)
         for _ in range(samples - 1):
             raw = raw + self.raw(data)
-        rotations = site_rotations(data, self.robot)
-        self.cells.bias = raw / samples + self.cells.weight_site(rotations)
+        self.cells.tare(data, raw=raw / samples)
 
     def contact_wrench(self, data: mujoco.MjData) -> np.ndarray:
         """``(3, 6)`` tared, weight-compensated, noisy contact wrench of each tip (site frame)."""

@@ -60,10 +60,14 @@ class FingertipLoadCells:
         wrench[:, :3] = np.einsum("kji,kj->ki", rotations, self._weight_world)
         return wrench
 
-    def tare(self, data: mujoco.MjData) -> None:
-        """Record the offset that makes the compensated reading zero now (no contact assumed)."""
+    def tare(self, data: mujoco.MjData, raw: np.ndarray | None = None) -> None:
+        """Record the offset that makes the compensated reading zero now (no contact assumed).
+
+        ``raw`` lets a caller tare on the readings a noisy cell reports (e.g. averaged).
+        """
         rotations = site_rotations(data, self.robot)
-        self.bias = raw_readings(data, self.robot) + self.weight_site(rotations)
+        raw = raw_readings(data, self.robot) if raw is None else raw
+        self.bias = raw + self.weight_site(rotations)
 
     def contact_wrench(self, data: mujoco.MjData, raw: np.ndarray | None = None) -> np.ndarray:
         """``(3, 6)`` [force, torque] the environment applies to each tip, site frame, at the site.

@@ -165,14 +165,15 @@ class _Trial:
     def __init__(self, config: TrialConfig, seed: int) -> None:
         self.config = config
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        # Separate streams: switching the noise off must not change the pre-grasp draws.
+        self.rng, noise_rng = np.random.default_rng(seed).spawn(2)
         self.scene = _scene_for(config.object)
         self.model, self.data, self.robot = self.scene.model, self.scene.data, self.scene.robot
         self.kin = RobotKinematics(self.scene.config.base_pos, self.scene.config.base_quat)
         self.tip_frames = [self.kin.frame_id(f"{f}_tip_site") for f in FINGERS]
         self.dt = 1.0 / config.control_hz
         self.substeps = max(1, round(self.dt / self.model.opt.timestep))
-        noise = LoadCellNoise(self.rng, enabled=config.noise)
+        noise = LoadCellNoise(noise_rng, enabled=config.noise)
         self.sensor = ContactSensor(self.model, self.robot, noise, config.contact_threshold)
         n_hand = 4
         self.qp = HybridQP(

@@ -15,7 +15,7 @@ from graspsim.recording import write_trace
 from graspsim.trial import TrialConfig, run_trial
 
 #: A towel-roll 2-contact start that the approximate null-space law brings to convergence.
-CONVERGING_SEED = 9
+CONVERGING_SEED = 4
 
 
 @pytest.fixture(scope="module")
