@@ -29,26 +29,24 @@ def object_name(value: str) -> str:
     return name
 
 
-def positive_int(value: str) -> int:
-    """argparse type for an integer > 0."""
+def _integer_at_least(value: str, minimum: int) -> int:
     try:
         number = int(value)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
-    if number <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {number}")
+    if number < minimum:
+        raise argparse.ArgumentTypeError(f"must be >= {minimum}, got {number}")
     return number
+
+
+def positive_int(value: str) -> int:
+    """argparse type for an integer > 0."""
+    return _integer_at_least(value, 1)
 
 
 def non_negative_int(value: str) -> int:
     """argparse type for an integer >= 0 (seeds)."""
-    try:
-        number = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {value!r}") from None
-    if number < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {number}")
-    return number
+    return _integer_at_least(value, 0)
 
 
 def positive_float(value: str) -> float:
