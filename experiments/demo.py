@@ -14,13 +14,12 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 import rerun as rr
 
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cells import FingertipLoadCells
 from graspsim.model_files import OBJECTS
-from graspsim.posing import look_at_rotation, place_palm
+from graspsim.posing import palm_over_object, place_palm
 from graspsim.robot_index import FINGERS
 from graspsim.scene import SceneConfig, build_scene
 
@@ -54,13 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     scene = build_scene(SceneConfig(object=args.object))
     model, data, robot = scene.model, scene.data, scene.robot
     obj = OBJECTS[args.object]
-    # Palm facing down over the object; fingertips 7 cm below the object's top.
-    palm_height = scene.config.table_pos[2] + 2 * obj.half_height + 0.184 - 0.14
-    palm = pin.SE3(
-        look_at_rotation(np.array([0.0, 0.0, -1.0])),
-        np.array([*scene.config.object_xy, palm_height]),
-    )
-    place_palm(scene, RobotKinematics(), palm)
+    kinematics = RobotKinematics()
+    palm = palm_over_object(scene, kinematics, tip_depth=0.07)
+    place_palm(scene, kinematics, palm)
     cells = FingertipLoadCells(model, robot)
     cells.tare(data)
 

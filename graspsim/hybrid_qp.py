@@ -14,11 +14,12 @@ eliminated. The cost is
 subject to joint velocity limits and the joint position limits over one tick. ``J_i`` is the
 Pinocchio Jacobian of the sensed contact point, rigidly attached to the fingertip.
 
-Solver: when no bound is active the unconstrained minimiser (a 11 × 11 Cholesky solve) is the QP's
-solution; only when it violates a bound is the persistent OSQP solver (qpsolvers' OSQP backend,
-kept warm, sparsity pattern fixed) called. A fresh ``qpsolvers.solve_qp`` per tick costs about
-0.2-0.3 ms here, more than the 10 physics steps it drives; the fast path keeps the layer's share
-of a tick small (figures in the benchmark script).
+Solver: when no bound is active the unconstrained minimiser (an 11 × 11 linear solve) is the
+QP's solution; only when it violates a bound is a persistent ``osqp.OSQP`` solver (the solver
+behind qpsolvers' "osqp" backend, kept warm, sparsity pattern fixed) updated and called.
+``qpsolvers.solve_qp(..., solver="osqp")`` would build a new OSQP solver on every tick
+(DESIGN.md); a test checks both paths of this class against it. The layer's per-tick cost is
+printed by ``benchmarks/bench_trial.py``.
 """
 
 from __future__ import annotations

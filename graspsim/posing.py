@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 
 from graspsim.kinematics import RobotKinematics
+from graspsim.model_files import object_spec
 from graspsim.scene import HOME_ARM_QPOS, Scene
 
 PALM_SITE = "bhand_palm_site"
@@ -54,3 +55,23 @@ def place_palm(scene: Scene, kinematics: RobotKinematics, palm_target: pin.SE3) 
     arm, error = arm_configuration_for_palm(kinematics, palm_target)
     scene.reset(arm)
     return error
+
+
+def finger_reach(kinematics: RobotKinematics) -> float:
+    """Distance along the palm normal from ``bhand_palm_site`` to a fingertip centre, fingers
+    straight (from the robot model)."""
+    kinematics.update(np.zeros(kinematics.model.nq))
+    palm = kinematics.placement(kinematics.frame_id(PALM_SITE))
+    tip = kinematics.placement(kinematics.frame_id("f3_tip_site"))
+    return float(palm.actInv(tip).translation[2])
+
+
+def palm_over_object(scene: Scene, kinematics: RobotKinematics, tip_depth: float) -> pin.SE3:
+    """Palm facing down over the object, straight fingertips ``tip_depth`` below its top."""
+    obj = object_spec(scene.config.object)
+    top = scene.config.table_pos[2] + 2 * obj.half_height
+    height = top - tip_depth + finger_reach(kinematics)
+    return pin.SE3(
+        look_at_rotation(np.array([0.0, 0.0, -1.0])),
+        np.array([*scene.config.object_xy, height]),
+    )

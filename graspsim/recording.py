@@ -102,32 +102,32 @@ def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> P
                 f"world/{model.body(body).name}",
                 rr.Transform3D(translation=data.xpos[body], quaternion=_xyzw(data.xquat[body])),
             )
-        active = frame["sensed_active"]
-        touching = frame["true_touching"]
-        rec.log(
-            "world/contacts/sensed_normals",
-            rr.Arrows3D(
-                origins=frame["sensed_positions"][active],
-                vectors=ARROW_LENGTH * frame["sensed_normals"][active],
-                colors=[[255, 140, 0]],
+        active, touching = frame["sensed_active"], frame["true_touching"]
+        arrows = (
+            (
+                "sensed_normals",
+                frame["sensed_positions"][active],
+                ARROW_LENGTH * frame["sensed_normals"][active],
+                [255, 140, 0],
+            ),
+            (
+                "true_normals",
+                frame["true_positions"][touching],
+                ARROW_LENGTH * frame["true_normals"][touching],
+                [0, 200, 255],
+            ),
+            (
+                "fingertip_forces",
+                frame["sensed_positions"][active],
+                FORCE_SCALE * frame["sensed_forces"][active],
+                [220, 30, 30],
             ),
         )
-        rec.log(
-            "world/contacts/true_normals",
-            rr.Arrows3D(
-                origins=frame["true_positions"][touching],
-                vectors=ARROW_LENGTH * frame["true_normals"][touching],
-                colors=[[0, 200, 255]],
-            ),
-        )
-        rec.log(
-            "world/contacts/fingertip_forces",
-            rr.Arrows3D(
-                origins=frame["sensed_positions"][active],
-                vectors=FORCE_SCALE * frame["sensed_forces"][active],
-                colors=[[220, 30, 30]],
-            ),
-        )
+        for name, origins, vectors, colour in arrows:
+            rec.log(
+                f"world/contacts/{name}",
+                rr.Arrows3D(origins=origins, vectors=vectors, colors=[colour]),
+            )
         for key in ("eps_f", "eps_m"):
             for source in ("sensed", "true"):
                 value = history[f"{key}_{source}"][tick - 1]

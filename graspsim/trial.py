@@ -22,6 +22,7 @@ Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positio
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
@@ -29,7 +30,7 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from controllers import LAWS, Contacts, distribute_velocities
+from controllers import LAWS, Contacts, distribute_velocities, eps_f, eps_m, virtual_contacts
 from graspsim.contact_sensing import ContactSensor, SensedContacts
 from graspsim.ground_truth import collisions, object_axis, true_contacts
 from graspsim.hybrid_qp import N_ARM, HybridQP, QPWeights
@@ -136,27 +137,39 @@ def _scene_for(object_name: str) -> Scene:
     return build_scene(SceneConfig(object=object_name))
 
 
-def _residuals(positions: np.ndarray, normals: np.ndarray, scale: float) -> tuple[float, float]:
-    """ε_f, ε_m (eqs. 1-2) with positions in units of ``scale``, moments about the centroid."""
-    f = normals.sum(axis=0)
-    r = (positions - positions.mean(axis=0)) / scale
-    m = np.cross(r, normals).sum(axis=0)
-    return 0.5 * float(f @ f), 0.5 * float(m @ m)
+@dataclass(frozen=True)
+class _Grasp:
+    """The contacts a law acts on this tick: the active physical fingers (positions in units of
+    the grasp size), their virtual fingers (controllers.virtual_contacts), and the bookkeeping
+    that maps virtual-finger velocities back to the physical fingers."""
+
+    physical: Contacts
+    virtual: Contacts
+    groups: list[list[int]]
+    fingers: list[int]
+
+    def residuals(self) -> tuple[float, float]:
+        """ε_f, ε_m of the virtual contacts (eqs. 1-2), moments about their centroid."""
+        return float(eps_f(self.virtual)), float(eps_m(self.virtual))
 
 
-def _group(
-    positions: np.ndarray, normals: np.ndarray, active: np.ndarray, contacts: int
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """Virtual-finger positions and normals from the active physical fingers, or None."""
-    groups = [[i for i in g if active[i]] for g in FINGER_GROUPS[contacts]]
-    if any(not g for g in groups):
+def _grasp(
+    positions: np.ndarray, normals: np.ndarray, active: np.ndarray, contacts: int, scale: float
+) -> _Grasp | None:
+    """Group the active fingers into the virtual fingers of ``contacts``; None if one is empty
+    or its members' normals cancel."""
+    members = [[i for i in group if active[i]] for group in FINGER_GROUPS[contacts]]
+    if any(not group for group in members):
         return None
-    pos = np.array([positions[g].mean(axis=0) for g in groups])
-    nsum = np.array([normals[g].sum(axis=0) for g in groups])
-    norms = np.linalg.norm(nsum, axis=1, keepdims=True)
-    if np.any(norms < 1e-9):
+    fingers = [i for group in members for i in group]
+    bounds = np.cumsum([0, *map(len, members)])
+    groups = [list(range(lo, hi)) for lo, hi in itertools.pairwise(bounds)]
+    physical = Contacts(positions[fingers] / scale, normals[fingers])
+    try:
+        virtual = virtual_contacts(physical, groups)
+    except ValueError:
         return None
-    return pos, nsum / norms
+    return _Grasp(physical, virtual, groups, fingers)
 
 
 class _Trial:
@@ -250,7 +263,7 @@ class _Trial:
             if hits.robot_table:
                 return "table_collision"
         sensed = self.sensor.read(self.data)
-        if _group(sensed.positions, sensed.normals, sensed.active, cfg.contacts) is None:
+        if _grasp(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0) is None:
             return "contact_lost"
         return ""
 
@@ -258,46 +271,34 @@ class _Trial:
         """Run the law until an outcome; returns (outcome, ticks, grasp size)."""
         cfg = self.config
         law = LAWS[cfg.law]
-        groups = [list(g) for g in FINGER_GROUPS[cfg.contacts]]
         sensed = self.sensor.read(self.data)
-        start = _group(sensed.positions, sensed.normals, sensed.active, cfg.contacts)
+        start = _grasp(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0)
         if start is None:
             return "contact_lost", 0, float("nan")
-        pos0, _ = start
-        size = float(max(np.linalg.norm(a - b) for a in pos0 for b in pos0))
-        size = max(size, 1e-3)
+        pos0 = start.virtual.positions
+        size = max(float(np.max(np.linalg.norm(pos0[:, None] - pos0[None], axis=-1))), 1e-3)
         converged_for = lost_for = at_limit_for = 0
         for tick in range(1, cfg.max_ticks + 1):
             sensed = self.sensor.read(self.data)
-            grouped = _group(sensed.positions, sensed.normals, sensed.active, cfg.contacts)
-            if grouped is None:
+            grasp = _grasp(sensed.positions, sensed.normals, sensed.active, cfg.contacts, size)
+            if grasp is None:
                 lost_for += 1
                 if lost_for > cfg.lost_ticks:
                     return "contact_lost", tick, size
             else:
                 lost_for = 0
-            eps_f, eps_m = _residuals(grouped[0], grouped[1], size) if grouped else (np.nan, np.nan)
+            eps_f_now, eps_m_now = grasp.residuals() if grasp else (np.nan, np.nan)
             velocities = np.zeros((len(FINGERS), 3))
-            if grouped is not None:
-                virtual = Contacts(grouped[0] / size, grouped[1])
-                u = law(virtual, **cfg.law_params)
-                speed = cfg.speed_gain * u
+            if grasp is not None:
+                speed = cfg.speed_gain * law(grasp.virtual, **cfg.law_params)
                 norms = np.linalg.norm(speed, axis=1, keepdims=True)
                 speed *= np.minimum(1.0, cfg.speed_cap / np.maximum(norms, 1e-12))
-                members = [[i for i in g if sensed.active[i]] for g in groups]
-                flat = [i for g in members for i in g]
-                physical = Contacts(sensed.positions[flat], sensed.normals[flat])
-                local_groups = []
-                offset = 0
-                for g in members:
-                    local_groups.append(list(range(offset, offset + len(g))))
-                    offset += len(g)
-                velocities[flat] = distribute_velocities(
-                    speed, local_groups, physical, project=True
+                velocities[grasp.fingers] = distribute_velocities(
+                    speed, grasp.groups, grasp.physical, project=True
                 )
             self._track(sensed, velocities)
             self._physics_ticks(1)
-            self._record(sensed, eps_f, eps_m, size)
+            self._record(sensed, eps_f_now, eps_m_now, size)
             if self._unstable():
                 return "unstable", tick, size
             hits = collisions(self.scene)
@@ -306,9 +307,9 @@ class _Trial:
             if hits.robot_table:
                 return "table_collision", tick, size
             converged = (
-                grouped is not None
-                and np.sqrt(2 * eps_f) < cfg.f_tolerance
-                and np.sqrt(2 * eps_m) < cfg.m_tolerance
+                grasp is not None
+                and np.sqrt(2 * eps_f_now) < cfg.f_tolerance
+                and np.sqrt(2 * eps_m_now) < cfg.m_tolerance
             )
             converged_for = converged_for + 1 if converged else 0
             if converged_for >= cfg.converge_ticks:
@@ -383,8 +384,8 @@ class _Trial:
 
     def _record(self, sensed: SensedContacts, eps_f: float, eps_m: float, size: float) -> None:
         truth = true_contacts(self.scene)
-        grouped = _group(truth.positions, truth.normals, truth.touching, self.config.contacts)
-        true_f, true_m = _residuals(*grouped, size) if grouped else (np.nan, np.nan)
+        grasp = _grasp(truth.positions, truth.normals, truth.touching, self.config.contacts, size)
+        true_f, true_m = grasp.residuals() if grasp else (np.nan, np.nan)
         self.history["eps_f_sensed"].append(float(eps_f))
         self.history["eps_m_sensed"].append(float(eps_m))
         self.history["eps_f_true"].append(float(true_f))
@@ -405,13 +406,14 @@ class _Trial:
     def orientation(self) -> float:
         """Hand orientation now, from the true contacts (sensed if the truth lacks a finger)."""
         truth = true_contacts(self.scene)
-        grouped = _group(truth.positions, truth.normals, truth.touching, self.config.contacts)
-        if grouped is None:
+        contacts = self.config.contacts
+        grasp = _grasp(truth.positions, truth.normals, truth.touching, contacts, 1.0)
+        if grasp is None:
             sensed = self.sensor.read(self.data)
-            grouped = _group(sensed.positions, sensed.normals, sensed.active, self.config.contacts)
-        if grouped is None:
+            grasp = _grasp(sensed.positions, sensed.normals, sensed.active, contacts, 1.0)
+        if grasp is None:
             return float("nan")
-        return hand_orientation(grouped[0], object_axis(self.scene))
+        return hand_orientation(grasp.virtual.positions, object_axis(self.scene))
 
     def final_contacts(self) -> list[dict]:
         """True final contacts per finger in the object frame."""

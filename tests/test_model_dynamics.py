@@ -10,7 +10,12 @@ import pytest
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cells import FingertipLoadCells
 from graspsim.model_files import OBJECTS, ROBOT_XML
-from graspsim.posing import arm_configuration_for_palm, look_at_rotation, place_palm
+from graspsim.posing import (
+    arm_configuration_for_palm,
+    look_at_rotation,
+    palm_over_object,
+    place_palm,
+)
 from graspsim.robot_index import RobotIndex
 from graspsim.scene import SceneConfig, build_scene
 
@@ -121,14 +126,9 @@ def test_arm_holds_pose_under_gravity(robot_mj, arm):
 @pytest.mark.parametrize("name", sorted(OBJECTS))
 def test_scene_stays_stable_while_hand_closes_on_object(name):
     scene = build_scene(SceneConfig(object=name))
-    obj = OBJECTS[name]
-    top = scene.config.table_pos[2] + 2 * obj.half_height
-    palm_height = top + 0.184 - 0.07 - 0.07  # fingertips 7 cm below the top of the object
-    palm = pin.SE3(
-        look_at_rotation(np.array([0.0, 0.0, -1.0])),
-        np.array([*scene.config.object_xy, palm_height]),
-    )
-    assert place_palm(scene, RobotKinematics(), palm) < 1e-4
+    kinematics = RobotKinematics()
+    palm = palm_over_object(scene, kinematics, tip_depth=0.07)
+    assert place_palm(scene, kinematics, palm) < 1e-4
     model, data = scene.model, scene.data
     data.ctrl[scene.robot.hand_actuators] = [0.0, 1.2, 1.2, 1.2]
     for _ in range(round(10.0 / model.opt.timestep)):
