@@ -27,10 +27,12 @@ class TrueContacts:
 
 @dataclass(frozen=True)
 class Collisions:
-    """Robot parts other than fingertip pads touching the object, and robot-table/floor contact."""
+    """Robot parts other than fingertip pads touching the object, and robot-table/floor contact;
+    ``culprits`` names the robot geoms involved (empty when there is no collision)."""
 
     palm_object: bool
     robot_table: bool
+    culprits: tuple[str, ...] = ()
 
 
 def true_contacts(scene: Scene) -> TrueContacts:
@@ -79,10 +81,13 @@ def collisions(scene: Scene) -> Collisions:
         g0, g1 = geoms[:, 0], geoms[:, 1]
         link0 = robot_geoms[g0] & ~tip_geoms[g0]
         link1 = robot_geoms[g1] & ~tip_geoms[g1]
-        palm = bool(np.any((link0 & object_mask[g1]) | (link1 & object_mask[g0])))
-        table = bool(
-            np.any((robot_geoms[g0] & table_mask[g1]) | (robot_geoms[g1] & table_mask[g0]))
-        )
+        on_object = (link0 & object_mask[g1]) | (link1 & object_mask[g0])
+        on_table = (robot_geoms[g0] & table_mask[g1]) | (robot_geoms[g1] & table_mask[g0])
+        palm, table = bool(on_object.any()), bool(on_table.any())
+        if palm or table:
+            involved = geoms[on_object | on_table].ravel()
+            names = {scene.model.geom(g).name for g in involved if robot_geoms[g]}
+            return Collisions(palm, table, tuple(sorted(names)))
     return Collisions(palm, table)
 
 

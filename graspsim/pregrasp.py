@@ -36,31 +36,21 @@ class PreGrasp:
     roll: float
 
 
-def _exit_distance(direction: np.ndarray, radius: float, half_height: float) -> float:
-    """Distance from the centre along ``direction`` to the bounding cylinder's surface."""
-    horizontal = np.linalg.norm(direction[:2])
-    side = radius / horizontal if horizontal > 1e-9 else np.inf
-    cap = half_height / abs(direction[2]) if abs(direction[2]) > 1e-9 else np.inf
-    return float(min(side, cap))
+#: Palm site to the end of a straight fingertip pad (finger reach 0.114 m + pad radius 0.012 m).
+FINGERTIP_END = 0.126
 
 
-#: Half the free gap between F3 and F1/F2 when open (proximal joints ±75 mm, links ≈ 12 mm).
-FINGER_GAP_HALF = 0.063
-
-
-def _finger_plane_shift(rng: np.random.Generator, obj: ObjectSpec, palm_y: np.ndarray) -> float:
-    """Offset of the palm along its y axis (F3 -> F1/F2) from the object's centre.
-
-    If the object's extent along palm y fits between the open fingers, the offset keeps it there;
-    otherwise it moves F1/F2 past the object's far end (they close onto an end face, F3 onto the
-    side: the paper's starts with "one contact on the top").
-    """
-    along_axis = abs(float(palm_y[2]))  # the object's major axis is world z
-    extent = obj.half_height * along_axis + obj.radius * np.sqrt(max(0.0, 1 - along_axis**2))
-    room = FINGER_GAP_HALF - extent - 0.003
-    if room > 0:
-        return float(rng.uniform(-room, room))
-    return float(extent - FINGER_GAP_HALF + rng.uniform(0.005, 0.03)) * np.sign(palm_y[2] or 1.0)
+def _ray_exit(start: np.ndarray, direction: np.ndarray, radius: float, half_height: float) -> float:
+    """Distance from ``start`` (inside the bounding cylinder, axis z through the origin) along
+    ``direction`` to the cylinder's surface."""
+    exits = []
+    dxy, pxy = direction[:2], start[:2]
+    a, b, c = dxy @ dxy, 2 * pxy @ dxy, pxy @ pxy - radius**2
+    if a > 1e-12:
+        exits.append((-b + np.sqrt(max(b * b - 4 * a * c, 0.0))) / (2 * a))
+    if abs(direction[2]) > 1e-12:
+        exits.append((np.sign(direction[2]) * half_height - start[2]) / direction[2])
+    return float(min(t for t in exits if t >= 0))
 
 
 def sample_pregrasp(
@@ -76,7 +66,7 @@ def sample_pregrasp(
     azimuth = azimuth0 + rng.uniform(-0.5, 0.5)
     if contacts == 2:
         # Angle of the approach below the horizontal, and the roll that sets the contact line.
-        elevation = rng.uniform(0.0, 0.9)
+        elevation = rng.uniform(0.0, 1.2)
         roll = rng.uniform(0.0, np.pi / 2)
     else:
         from_vertical = float(np.clip(rng.normal(1.0, 0.12), 0.7, 1.3))
@@ -89,12 +79,19 @@ def sample_pregrasp(
             -np.sin(elevation),
         ]
     )
-    height_offset = rng.uniform(-0.3, 0.3) * obj.half_height
-    aim = np.asarray(centre, dtype=float) + np.array([0.0, 0.0, height_offset])
-    standoff = _exit_distance(-approach, obj.radius, obj.half_height) + rng.uniform(0.02, 0.06)
-    rotation = look_at_rotation(approach, roll=roll)
-    shift = rotation @ np.array(
-        [rng.uniform(-0.01, 0.01), _finger_plane_shift(rng, obj, rotation[:, 1]), 0.0]
+    # Aim at a random point of the object's surface facing the palm (rims included), and let the
+    # open fingertips reach up to a few centimetres past it.
+    inside = np.array(
+        [
+            rng.uniform(-0.7, 0.7) * obj.radius,
+            rng.uniform(-0.7, 0.7) * obj.radius,
+            rng.uniform(-1.0, 1.0) * obj.half_height,
+        ]
     )
-    palm_pos = aim - standoff * approach + shift
+    surface = inside - _ray_exit(inside, -approach, obj.radius, obj.half_height) * approach
+    depth = rng.uniform(0.0, 0.05)
+    rotation = look_at_rotation(approach, roll=roll)
+    shift = rotation @ np.array([rng.uniform(-0.01, 0.01), rng.uniform(-0.05, 0.05), 0.0])
+    palm_pos = np.asarray(centre, dtype=float) + surface - (FINGERTIP_END - depth) * approach
+    palm_pos += shift
     return PreGrasp(pin.SE3(rotation, palm_pos), PRESHAPE_SPREAD[contacts], approach, roll)

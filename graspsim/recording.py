@@ -64,6 +64,15 @@ def _log_geometry(rec: rr.RecordingStream, scene: Scene, bodies: list[int]) -> N
             shape = rr.Ellipsoids3D(half_sizes=[size], colors=[colour], fill_mode="solid")
         elif kind == mujoco.mjtGeom.mjGEOM_BOX:
             shape = rr.Boxes3D(half_sizes=[size], colors=[colour], fill_mode="solid")
+        elif kind == mujoco.mjtGeom.mjGEOM_MESH:
+            mesh = model.geom_dataid[geom]
+            vert0, nvert = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+            face0, nface = model.mesh_faceadr[mesh], model.mesh_facenum[mesh]
+            shape = rr.Mesh3D(
+                vertex_positions=model.mesh_vert[vert0 : vert0 + nvert],
+                triangle_indices=model.mesh_face[face0 : face0 + nface],
+                albedo_factor=colour,
+            )
         else:
             continue
         rec.log(path, shape, static=True)

@@ -58,6 +58,9 @@ SPREAD_VAR = N_ARM
 INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
 ARM_VELOCITY_LIMIT = 1.0
 PREGRASP_DRAWS = 100
+CLOSING_ATTEMPTS = 5
+#: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
+FREE_FINGER_CLOSING = 0.25
 HAND_VELOCITY_LIMIT = 1.5
 
 
@@ -79,7 +82,8 @@ class TrialConfig:
     m_tolerance: float = 0.05
     converge_ticks: int = 25
     contact_threshold: float = 0.1
-    lost_ticks: int = 10
+    lost_ticks: int = 25
+    memory_ticks: int = 8
     limit_ticks: int = 100
     closing_speed: float = 0.6
     max_closing_s: float = 4.0
@@ -172,6 +176,21 @@ def _grasp(
     return _Grasp(physical, virtual, groups, fingers)
 
 
+class _ContactMemory:
+    """Each finger's last sensed contact point and normal, and ticks since it was sensed."""
+
+    def __init__(self, fingers: int, lost_ticks: int) -> None:
+        self.positions = np.zeros((fingers, 3))
+        self.normals = np.zeros((fingers, 3))
+        self.age = np.full(fingers, lost_ticks + 1)
+
+    def update(self, sensed: SensedContacts) -> None:
+        active = sensed.active
+        self.positions[active] = sensed.positions[active]
+        self.normals[active] = sensed.normals[active]
+        self.age = np.where(active, 0, self.age + 1)
+
+
 class _Trial:
     """The state of one running trial; :func:`run_trial` is its only user."""
 
@@ -207,6 +226,8 @@ class _Trial:
             "eps_m_true": [],
         }
         self.trace: list[dict] = []
+        self.contact_memory = _ContactMemory(len(FINGERS), config.memory_ticks)
+        self.reason = ""
 
     # -- phases ---------------------------------------------------------------------------------
 
@@ -253,15 +274,13 @@ class _Trial:
                 return ""
             inner = self.q_target[8:11]
             inner[closing] = np.minimum(inner[closing] + step, self.kin.upper[[8, 11, 13]][closing])
-            self.data.ctrl[:] = self.q_target
             self._physics_ticks(1)
             if self._unstable():
                 return "unstable"
             hits = collisions(self.scene)
-            if hits.palm_object:
-                return "palm_collision"
-            if hits.robot_table:
-                return "table_collision"
+            if hits.palm_object or hits.robot_table:
+                self.reason = ", ".join(hits.culprits)
+                return "palm_collision" if hits.palm_object else "table_collision"
         sensed = self.sensor.read(self.data)
         if _grasp(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0) is None:
             return "contact_lost"
@@ -302,10 +321,9 @@ class _Trial:
             if self._unstable():
                 return "unstable", tick, size
             hits = collisions(self.scene)
-            if hits.palm_object:
-                return "palm_collision", tick, size
-            if hits.robot_table:
-                return "table_collision", tick, size
+            if hits.palm_object or hits.robot_table:
+                self.reason = ", ".join(hits.culprits)
+                return ("palm_collision" if hits.palm_object else "table_collision"), tick, size
             converged = (
                 grasp is not None
                 and np.sqrt(2 * eps_f_now) < cfg.f_tolerance
@@ -326,18 +344,23 @@ class _Trial:
         cfg = self.config
         q = self.data.qpos[self.robot.robot_qpos]
         self.kin.update(q)
-        active = np.flatnonzero(sensed.active)
+        # A finger that lost contact keeps its last sensed contact for memory_ticks and is pushed
+        # back along that normal (the admittance with N = 0); after that it closes by joint.
+        memory = self.contact_memory
+        memory.update(sensed)
+        tracked = np.flatnonzero(memory.age <= cfg.memory_ticks)
+        pressing = np.where(sensed.active, sensed.normal_force, 0.0)
         normal_speed = np.clip(
-            cfg.admittance_gain * (sensed.normal_force - cfg.force_setpoint),
-            -cfg.speed_cap,
-            cfg.speed_cap,
+            cfg.admittance_gain * (pressing - cfg.force_setpoint), -cfg.speed_cap, cfg.speed_cap
         )
-        jacobians = np.zeros((len(active), 3, self.kin.model.nv))
-        for row, i in enumerate(active):
-            jacobians[row] = self.kin.point_jacobian(self.tip_frames[i], sensed.positions[i])
-        targets = tangential[active] + normal_speed[active, None] * sensed.normals[active]
+        jacobians = np.zeros((len(tracked), 3, self.kin.model.nv))
+        for row, i in enumerate(tracked):
+            jacobians[row] = self.kin.point_jacobian(self.tip_frames[i], memory.positions[i])
+        targets = tangential[tracked] + normal_speed[tracked, None] * memory.normals[tracked]
         joint_targets = {
-            INNER_VARS[i]: cfg.closing_speed * 0.5 for i in range(3) if not sensed.active[i]
+            INNER_VARS[i]: FREE_FINGER_CLOSING * cfg.closing_speed
+            for i in range(3)
+            if memory.age[i] > cfg.memory_ticks
         }
         if cfg.contacts == 2:
             joint_targets[SPREAD_VAR] = -2.0 * self.q_target[7]
@@ -345,7 +368,6 @@ class _Trial:
         result = self.qp.solve(full_target, jacobians, targets, joint_targets)
         self.q_target += result.reduced * self.dt
         np.clip(self.q_target, self._ctrl_low, self._ctrl_high, out=self.q_target)
-        self.data.ctrl[:] = self.q_target
 
     def _full_target(self) -> np.ndarray:
         """The 15 joint targets (couplings applied) of the 11 actuator targets."""
@@ -370,17 +392,28 @@ class _Trial:
             mujoco.mj_step(self.model, self.data)
 
     def _physics_ticks(self, ticks: int) -> None:
+        """Step the physics, ramping the servo targets linearly to ``q_target`` over each tick
+        (the servo-rate interpolation of a real controller: a target step every 20 ms would jolt
+        the 12 g fingertips and their load cells)."""
         model, data = self.model, self.data
-        for _ in range(ticks * self.substeps):
-            mujoco.mj_step(model, data)
+        for _ in range(ticks):
+            increment = (self.q_target - data.ctrl) / self.substeps
+            for _ in range(self.substeps):
+                data.ctrl += increment
+                mujoco.mj_step(model, data)
 
     def _unstable(self) -> bool:
         data = self.data
-        return bool(
-            data.warning.number.any()
-            or not np.isfinite(data.qpos).all()
-            or not np.isfinite(data.qvel).all()
-        )
+        if data.warning.number.any():
+            warned = np.flatnonzero(data.warning.number)
+            self.reason = "MuJoCo warning: " + ", ".join(
+                mujoco.mjtWarning(int(w)).name for w in warned
+            )
+            return True
+        if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
+            self.reason = "NaN in the state"
+            return True
+        return False
 
     def _record(self, sensed: SensedContacts, eps_f: float, eps_m: float, size: float) -> None:
         truth = true_contacts(self.scene)
@@ -439,11 +472,18 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
     """Run one trial; the same (config, seed) gives the same record (wall time aside)."""
     wall = time.perf_counter()
     trial = _Trial(config, seed)
-    reason = trial.start()
-    outcome, ticks, size = ("unstable", 0, float("nan")) if reason else ("", 0, float("nan"))
+    outcome, ticks, size = "", 0, float("nan")
     orientation_initial = float("nan")
-    if not reason:
+    for attempt in range(1, CLOSING_ATTEMPTS + 1):
+        reason = trial.start()
+        if reason:
+            outcome = "unstable"
+            break
+        # Closing on nothing (all sensed): the robot re-places the hand, as the operator would.
         failure = trial.close()
+        if failure != "contact_lost" or attempt == CLOSING_ATTEMPTS:
+            break
+    if not reason:
         orientation_initial = trial.orientation()
         if failure:
             outcome = failure
@@ -467,7 +507,7 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
         grasp_size=size,
         final_contacts=trial.final_contacts(),
         wall_s=time.perf_counter() - wall,
-        reason=reason,
+        reason=reason or trial.reason,
         history=history,
         trace=trial.trace,
     )

@@ -63,7 +63,7 @@
       <equality solref="0.005 1"/>
       <default class="fingertip">
         <geom type="sphere" size="0.012" condim="4" friction="1.0 0.005 0.0001" priority="1"
-              solref="0.004 1" rgba="0.85 0.55 0.2 1"/>
+              solref="0.01 1" rgba="0.85 0.55 0.2 1"/>
         <site type="sphere" size="0.002" group="3" rgba="1 0 0 1"/>
       </default>
     </default>
@@ -131,7 +131,7 @@
                             <inertial pos="0 0 0.015" mass="0.030"
                                       diaginertia="0.000005 0.000005 0.000002"/>
                             <joint name="f1_outer" axis="0 -1 0" range="0 0.84"/>
-                            <geom name="f1_distal_link" fromto="0 0 0 0 0 0.028" size="0.0085"/>
+                            <geom name="f1_distal_link" fromto="0 0 0 0 0 0.016" size="0.0085"/>
                             <body name="f1_tip" pos="0 0 0.038" gravcomp="1">
                               <inertial pos="0 0 0" mass="0.012" diaginertia="7e-7 7e-7 7e-7"/>
                               <geom name="f1_tip_pad" class="fingertip"/>
@@ -155,7 +155,7 @@
                             <inertial pos="0 0 0.015" mass="0.030"
                                       diaginertia="0.000005 0.000005 0.000002"/>
                             <joint name="f2_outer" axis="0 -1 0" range="0 0.84"/>
-                            <geom name="f2_distal_link" fromto="0 0 0 0 0 0.028" size="0.0085"/>
+                            <geom name="f2_distal_link" fromto="0 0 0 0 0 0.016" size="0.0085"/>
                             <body name="f2_tip" pos="0 0 0.038" gravcomp="1">
                               <inertial pos="0 0 0" mass="0.012" diaginertia="7e-7 7e-7 7e-7"/>
                               <geom name="f2_tip_pad" class="fingertip"/>
@@ -178,7 +178,7 @@
                             <inertial pos="0 0 0.015" mass="0.030"
                                       diaginertia="0.000005 0.000005 0.000002"/>
                             <joint name="f3_outer" axis="0 -1 0" range="0 0.84"/>
-                            <geom name="f3_distal_link" fromto="0 0 0 0 0 0.028" size="0.0085"/>
+                            <geom name="f3_distal_link" fromto="0 0 0 0 0 0.016" size="0.0085"/>
                             <body name="f3_tip" pos="0 0 0.038" gravcomp="1">
                               <inertial pos="0 0 0" mass="0.012" diaginertia="7e-7 7e-7 7e-7"/>
                               <geom name="f3_tip_pad" class="fingertip"/>

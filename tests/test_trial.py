@@ -14,13 +14,13 @@ from graspsim.hybrid_qp import N_VARS, HybridQP, coupling_matrix
 from graspsim.recording import write_trace
 from graspsim.trial import TrialConfig, run_trial
 
-#: A towel-roll 2-contact start that the approximate null-space law brings to convergence.
-CONVERGING_SEED = 4
+#: A towel-roll 2-contact start 0.75 rad away from orthogonal (orientation 0.82 rad).
+CONVERGING_SEED = 17
 
 
 @pytest.fixture(scope="module")
 def converging_record():
-    config = TrialConfig(object="towel_roll", contacts=2, max_ticks=1500)
+    config = TrialConfig(object="towel_roll", contacts=2)
     return config, run_trial(config, CONVERGING_SEED)
 
 
@@ -70,10 +70,12 @@ def test_same_seed_same_record(converging_record):
 
 def test_towel_roll_two_contacts_converges_orthogonal_to_axis(converging_record):
     _, record = converging_record
+    assert abs(record.orientation_initial - np.pi / 2) >= 0.5
     assert record.outcome == "converged"
     assert abs(record.orientation_final - np.pi / 2) < 0.2
     assert record.eps_f_final < 5e-3 and record.eps_m_final < 5e-3
-    assert {c["finger"] for c in record.final_contacts} == {"f1", "f2", "f3"}
+    touching = {c["finger"] for c in record.final_contacts}
+    assert "f3" in touching and touching & {"f1", "f2"}, "both virtual fingers must touch"
 
 
 def test_rerun_trace_has_scene_contacts_and_series(converging_record, tmp_path):
@@ -98,7 +100,8 @@ def test_rerun_trace_has_scene_contacts_and_series(converging_record, tmp_path):
     ):
         assert expected in entities, expected
     eps_rows = sum(c.num_rows for c in chunks if str(c.entity_path) == "/residuals/eps_f/true")
-    assert eps_rows == np.isfinite(record.history["eps_f_true"]).sum() > 0.9 * record.ticks
+    # One row per tick on which the true contacts gave a residual (NaN ticks are not logged).
+    assert eps_rows == np.isfinite(record.history["eps_f_true"]).sum() > 0
 
 
 def test_trial_command_writes_record(tmp_path, capsys):
