@@ -7,6 +7,8 @@ eliminated. The cost is
 
     Σ_i w_c |J_i C x - (v_i + v_n,i n_i)|²       contact i tracks the law's tangential velocity v_i
                                                  and the normal admittance speed v_n,i (below)
+  + Σ_i w_r |J_ω,i C x - ω_i|²                   fingertip i rolls its pad so that the contact
+                                                 stays on the pad's front (away from the links)
   + w_p |x_arm - k_p (q_nom - q_arm)|²           posture regulariser of the redundant arm
   + Σ_j w_j |x_j - x_j*|²                        per-joint targets (closing a free finger, spread)
   + w_r |x|²
@@ -54,6 +56,7 @@ class QPWeights:
     """Weights and gains of the hybrid QP (see the module docstring)."""
 
     contact: float = 1.0
+    pad_rolling: float = 1e-3
     posture: float = 1e-4
     posture_gain: float = 0.5
     joint_target: float = 1e-3
@@ -120,6 +123,8 @@ class HybridQP:
         contact_jacobians: np.ndarray,
         contact_velocities: np.ndarray,
         joint_targets: dict[int, float] | None = None,
+        angular_jacobians: np.ndarray | None = None,
+        angular_velocities: np.ndarray | None = None,
     ) -> QPResult:
         """Joint velocities for one tick.
 
@@ -128,11 +133,17 @@ class HybridQP:
             contact_jacobians: ``(m, 3, 15)`` point Jacobians of the m tracked contacts.
             contact_velocities: ``(m, 3)`` desired world velocities of those contact points.
             joint_targets: {variable index: desired velocity} for directly commanded joints.
+            angular_jacobians: ``(m, 3, 15)`` angular Jacobians of the fingertips (pad rolling).
+            angular_velocities: ``(m, 3)`` their desired angular velocities.
         """
         w = self.weights
         rows = contact_jacobians.reshape(-1, contact_jacobians.shape[-1]) @ self.coupling
         hessian = w.contact * rows.T @ rows
         gradient = -w.contact * rows.T @ contact_velocities.reshape(-1)
+        if angular_jacobians is not None and len(angular_jacobians):
+            turn = angular_jacobians.reshape(-1, angular_jacobians.shape[-1]) @ self.coupling
+            hessian += w.pad_rolling * turn.T @ turn
+            gradient -= w.pad_rolling * turn.T @ angular_velocities.reshape(-1)
         q_independent = q_target[self._var_joint]
         arm_error = self.posture - q_independent[:N_ARM]
         hessian[:N_ARM, :N_ARM] += w.posture * np.eye(N_ARM)

@@ -9,7 +9,8 @@ the physics at the model's finer step, realised through the hybrid force-positio
 Gains (how the law's output becomes a contact speed): the law sees contact positions divided by
 the grasp's size ``L`` (the largest distance between the contacts when control starts), so its
 moment term is dimensionless and comparable to the force term; its output ``u`` is turned into a
-speed ``speed_gain · u`` (m/s per unit), capped at ``speed_cap`` per contact. With
+speed ``speed_gain · u`` (m/s per unit), scaled down as a whole when its fastest contact
+would exceed ``speed_cap``. With
 ``speed_gain = 0.03`` a typical start (|u| ≈ 0.3 .. 1) moves the contacts at 1-2 cm/s, so the
 5-10 cm the contacts travel on the towel roll take a few hundred to a thousand 50 Hz ticks, the
 paper's time scale. Along the normal an admittance ``v_n = k_a (N - N*)`` regulates the sensed
@@ -29,6 +30,7 @@ from functools import lru_cache
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from controllers import LAWS, Contacts, distribute_velocities, eps_f, eps_m, virtual_contacts
 from graspsim.contact_sensing import ContactSensor, SensedContacts
@@ -59,6 +61,9 @@ INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
 ARM_VELOCITY_LIMIT = 1.0
 PREGRASP_DRAWS = 100
 CLOSING_ATTEMPTS = 5
+#: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
+#: turned 30° towards the tip's end (+z), away from the distal link.
+PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
 #: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
 FREE_FINGER_CLOSING = 0.25
 HAND_VELOCITY_LIMIT = 1.5
@@ -78,12 +83,15 @@ class TrialConfig:
     admittance_gain: float = 0.01
     speed_gain: float = 0.03
     speed_cap: float = 0.02
+    normal_speed_cap: float = 0.01
     f_tolerance: float = 0.05
     m_tolerance: float = 0.05
     converge_ticks: int = 25
     contact_threshold: float = 0.1
     lost_ticks: int = 25
     memory_ticks: int = 8
+    pad_roll_gain: float = 1.0
+    pad_dead_band: float = np.radians(35.0)
     limit_ticks: int = 100
     closing_speed: float = 0.6
     max_closing_s: float = 4.0
@@ -310,8 +318,9 @@ class _Trial:
             velocities = np.zeros((len(FINGERS), 3))
             if grasp is not None:
                 speed = cfg.speed_gain * law(grasp.virtual, **cfg.law_params)
-                norms = np.linalg.norm(speed, axis=1, keepdims=True)
-                speed *= np.minimum(1.0, cfg.speed_cap / np.maximum(norms, 1e-12))
+                # One factor for all contacts keeps the law's direction in contact space.
+                fastest = float(np.max(np.linalg.norm(speed, axis=1)))
+                speed *= min(1.0, cfg.speed_cap / max(fastest, 1e-12))
                 velocities[grasp.fingers] = distribute_velocities(
                     speed, grasp.groups, grasp.physical, project=True
                 )
@@ -351,11 +360,32 @@ class _Trial:
         tracked = np.flatnonzero(memory.age <= cfg.memory_ticks)
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)
         normal_speed = np.clip(
-            cfg.admittance_gain * (pressing - cfg.force_setpoint), -cfg.speed_cap, cfg.speed_cap
+            cfg.admittance_gain * (pressing - cfg.force_setpoint),
+            -cfg.normal_speed_cap,
+            cfg.normal_speed_cap,
         )
-        jacobians = np.zeros((len(tracked), 3, self.kin.model.nv))
+        nv = self.kin.model.nv
+        jacobians = np.zeros((len(tracked), 3, nv))
+        angular = np.zeros((len(tracked), 3, nv))
+        rolling = np.zeros((len(tracked), 3))
         for row, i in enumerate(tracked):
-            jacobians[row] = self.kin.point_jacobian(self.tip_frames[i], memory.positions[i])
+            frame = self.tip_frames[i]
+            jac = self.kin.jacobian(frame)
+            site = self.kin.placement(frame)
+            offset = memory.positions[i] - site.translation
+            jacobians[row] = jac[:3] - pin.skew(offset) @ jac[3:]
+            angular[row] = jac[3:]
+            # Roll the pad when the contact direction s strays more than the dead band from the
+            # pad's front s*: a tip turning at ω moves a fixed contact by ds = -ω x s, so ω runs
+            # along s* x s. Rolling also moves the contact on the object, which the law does not
+            # model, hence the dead band.
+            pad_front = site.rotation @ PAD_FRONT
+            direction = offset / max(np.linalg.norm(offset), 1e-9)
+            axis = np.cross(pad_front, direction)
+            sine = np.linalg.norm(axis)
+            stray = np.arctan2(sine, pad_front @ direction) - cfg.pad_dead_band
+            if stray > 0 and sine > 1e-9:
+                rolling[row] = cfg.pad_roll_gain * stray * axis / sine
         targets = tangential[tracked] + normal_speed[tracked, None] * memory.normals[tracked]
         joint_targets = {
             INNER_VARS[i]: FREE_FINGER_CLOSING * cfg.closing_speed
@@ -365,7 +395,7 @@ class _Trial:
         if cfg.contacts == 2:
             joint_targets[SPREAD_VAR] = -2.0 * self.q_target[7]
         full_target = self._full_target()
-        result = self.qp.solve(full_target, jacobians, targets, joint_targets)
+        result = self.qp.solve(full_target, jacobians, targets, joint_targets, angular, rolling)
         self.q_target += result.reduced * self.dt
         np.clip(self.q_target, self._ctrl_low, self._ctrl_high, out=self.q_target)
 
@@ -432,6 +462,7 @@ class _Trial:
                 "true_positions": truth.positions,
                 "true_normals": truth.normals,
                 "true_touching": truth.touching,
+                "true_forces": truth.forces,
                 "qpos": self.data.qpos.copy(),
             }
         )
