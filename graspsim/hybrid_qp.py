@@ -56,11 +56,11 @@ class QPWeights:
     """Weights and gains of the hybrid QP (see the module docstring)."""
 
     contact: float = 1.0
-    pad_rolling: float = 1e-3
-    posture: float = 1e-4
+    pad_rolling: float = 2e-5
+    posture: float = 1e-5
     posture_gain: float = 0.5
-    joint_target: float = 1e-3
-    regularisation: float = 1e-6
+    joint_target: float = 1e-4
+    regularisation: float = 1e-7
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,6 @@ from functools import lru_cache
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
 from controllers import LAWS, Contacts, distribute_velocities, eps_f, eps_m, virtual_contacts
 from graspsim.contact_sensing import ContactSensor, SensedContacts
@@ -64,6 +63,11 @@ CLOSING_ATTEMPTS = 5
 #: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
 #: turned 30° towards the tip's end (+z), away from the distal link.
 PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
+#: Curvature estimate: the motion (m, RMS over the memory) below which a direction counts as
+#: unexplored, the largest curvature believed (1/m), and the per-tick forgetting factor.
+CURVATURE_MIN_STEP = 3e-4
+CURVATURE_MAX = 100.0
+CURVATURE_FORGETTING = 0.95
 #: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
 FREE_FINGER_CLOSING = 0.25
 HAND_VELOCITY_LIMIT = 1.5
@@ -185,18 +189,43 @@ def _grasp(
 
 
 class _ContactMemory:
-    """Each finger's last sensed contact point and normal, and ticks since it was sensed."""
+    """Each finger's last sensed contact point and normal, ticks since it was sensed, and an
+    estimate of the object's shape operator there from successive sensed contacts: the
+    exponentially weighted least-squares S with Δn ≈ S Δr (DESIGN.md's dn = S dr; the paper's
+    "sensing multiple contact normals")."""
 
     def __init__(self, fingers: int, lost_ticks: int) -> None:
         self.positions = np.zeros((fingers, 3))
         self.normals = np.zeros((fingers, 3))
         self.age = np.full(fingers, lost_ticks + 1)
+        self._step_moments = np.zeros((fingers, 3, 3))  # Σ w Δr Δrᵀ
+        self._turn_moments = np.zeros((fingers, 3, 3))  # Σ w Δn Δrᵀ
 
     def update(self, sensed: SensedContacts) -> None:
         active = sensed.active
+        moved = active & (self.age == 0)
+        if moved.any():
+            step = (sensed.positions - self.positions)[moved]
+            turn = (sensed.normals - self.normals)[moved]
+            self._step_moments[moved] = CURVATURE_FORGETTING * self._step_moments[moved] + (
+                step[:, :, None] * step[:, None, :]
+            )
+            self._turn_moments[moved] = CURVATURE_FORGETTING * self._turn_moments[moved] + (
+                turn[:, :, None] * step[:, None, :]
+            )
         self.positions[active] = sensed.positions[active]
         self.normals[active] = sensed.normals[active]
         self.age = np.where(active, 0, self.age + 1)
+
+    def curvature_along(self, fingers: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        """Normal curvature κ = d̂ᵀ S d̂ ≥ 0 of the object along each direction (1/m); 0 where
+        the recent steps do not span that direction."""
+        d = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-12)
+        spanned = np.einsum("ki,kij,kj->k", d, self._step_moments[fingers], d)
+        turned = np.einsum("ki,kij,kj->k", d, self._turn_moments[fingers], d)
+        # For a step along d, Δn·d = κ |Δr|: the ratio of the two moments along d.
+        kappa = np.where(spanned > CURVATURE_MIN_STEP**2, turned / np.maximum(spanned, 1e-18), 0)
+        return np.clip(kappa, 0.0, CURVATURE_MAX)
 
 
 class _Trial:
@@ -227,6 +256,12 @@ class _Trial:
             weights=QPWeights(),
         )
         self.q_target = np.zeros(self.model.nu)
+        self.q_velocity = np.zeros(self.model.nu)
+        model = self.model
+        servo_dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+        self.servo_lead = (-model.actuator_biasprm[:, 2] + model.dof_damping[servo_dofs]) / (
+            model.actuator_gainprm[:, 0]
+        )
         self.history: dict[str, list[float]] = {
             "eps_f_sensed": [],
             "eps_m_sensed": [],
@@ -265,6 +300,7 @@ class _Trial:
             return f"no reachable, collision-free pre-grasp pose in {PREGRASP_DRAWS} draws"
         scene.hold_object(cfg.hold_object)
         self.q_target = np.r_[arm, pre.spread, 0.0, 0.0, 0.0]
+        self.q_velocity = np.zeros_like(self.q_target)
         data.ctrl[:] = self.q_target
         self.qp.posture = arm.copy()
         self._physics(0.2)
@@ -373,7 +409,9 @@ class _Trial:
             jac = self.kin.jacobian(frame)
             site = self.kin.placement(frame)
             offset = memory.positions[i] - site.translation
-            jacobians[row] = jac[:3] - pin.skew(offset) @ jac[3:]
+            # The pad is a sphere: the contact on the object follows the pad's centre (the site),
+            # whatever the pad's spin, so the centre is what tracks the contact velocity.
+            jacobians[row] = jac[:3]
             angular[row] = jac[3:]
             # Roll the pad when the contact direction s strays more than the dead band from the
             # pad's front s*: a tip turning at ω moves a fixed contact by ds = -ω x s, so ω runs
@@ -386,7 +424,13 @@ class _Trial:
             stray = np.arctan2(sine, pad_front @ direction) - cfg.pad_dead_band
             if stray > 0 and sine > 1e-9:
                 rolling[row] = cfg.pad_roll_gain * stray * axis / sine
-        targets = tangential[tracked] + normal_speed[tracked, None] * memory.normals[tracked]
+        # The pad's centre runs on a surface offset by the pad radius: to move the contact at v
+        # on a surface of curvature κ, the centre moves at v (1 + R κ).
+        kappa = memory.curvature_along(tracked, tangential[tracked])
+        scale = 1.0 + self.sensor.radius * kappa[:, None]
+        targets = (
+            scale * tangential[tracked] + normal_speed[tracked, None] * memory.normals[tracked]
+        )
         joint_targets = {
             INNER_VARS[i]: FREE_FINGER_CLOSING * cfg.closing_speed
             for i in range(3)
@@ -398,6 +442,7 @@ class _Trial:
         result = self.qp.solve(full_target, jacobians, targets, joint_targets, angular, rolling)
         self.q_target += result.reduced * self.dt
         np.clip(self.q_target, self._ctrl_low, self._ctrl_high, out=self.q_target)
+        self.q_velocity = result.reduced
 
     def _full_target(self) -> np.ndarray:
         """The 15 joint targets (couplings applied) of the 11 actuator targets."""
@@ -426,8 +471,13 @@ class _Trial:
         (the servo-rate interpolation of a real controller: a target step every 20 ms would jolt
         the 12 g fingertips and their load cells)."""
         model, data = self.model, self.data
+        # Velocity feed-forward through the setpoint: a PD servo tracking a ramp lags by
+        # (kv + damping) / kp times the speed; leading the setpoint by that much removes the lag.
+        setpoint = np.clip(
+            self.q_target + self.servo_lead * self.q_velocity, self._ctrl_low, self._ctrl_high
+        )
         for _ in range(ticks):
-            increment = (self.q_target - data.ctrl) / self.substeps
+            increment = (setpoint - data.ctrl) / self.substeps
             for _ in range(self.substeps):
                 data.ctrl += increment
                 mujoco.mj_step(model, data)
