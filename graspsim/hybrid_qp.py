@@ -13,7 +13,7 @@ eliminated. The cost is
   + Σ_j w_j |x_j - x_j*|²                        per-joint targets (closing a free finger, spread)
   + w_r |x|²
 
-subject to joint velocity limits and the joint position limits over one tick. ``J_i`` is the
+subject to joint velocity limits and a velocity damper on the joint position limits. ``J_i`` is the
 Pinocchio Jacobian of the sensed contact point, rigidly attached to the fingertip.
 
 Solver: when no bound is active the unconstrained minimiser (an 11 × 11 linear solve) is the
@@ -37,6 +37,10 @@ from graspsim.robot_index import ARM_JOINTS, HAND_COUPLINGS, HAND_JOINTS
 N_ARM = len(ARM_JOINTS)
 INDEPENDENT_HAND = ("f1_spread", "f1_inner", "f2_inner", "f3_inner")
 N_VARS = N_ARM + len(INDEPENDENT_HAND)
+#: Velocity damper of the joint limits: distance kept from a limit (rad) and approach rate (1/s).
+LIMIT_MARGIN = 0.03
+LIMIT_GAIN = 5.0
+BOUND_TOLERANCE = 1e-3
 
 
 def coupling_matrix() -> np.ndarray:
@@ -112,10 +116,16 @@ class HybridQP:
         self.osqp_calls = 0
 
     def bounds(self, q_independent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity bounds from the velocity limits and the position limits over one tick."""
-        low = np.maximum(-self.velocity_limit, (self.lower - q_independent) / self.dt)
-        high = np.minimum(self.velocity_limit, (self.upper - q_independent) / self.dt)
-        return low, np.maximum(high, low)
+        """Velocity bounds: the velocity limits, and a velocity damper that lets a joint approach
+        ``LIMIT_MARGIN`` from its position limit at most exponentially (rate ``LIMIT_GAIN``), so
+        joints slow down before a limit instead of hitting it within one tick."""
+        low = np.maximum(
+            -self.velocity_limit, LIMIT_GAIN * (self.lower + LIMIT_MARGIN - q_independent)
+        )
+        high = np.minimum(
+            self.velocity_limit, LIMIT_GAIN * (self.upper - LIMIT_MARGIN - q_independent)
+        )
+        return np.minimum(low, 0.0), np.maximum(high, 0.0)
 
     def solve(
         self,
@@ -125,6 +135,7 @@ class HybridQP:
         joint_targets: dict[int, float] | None = None,
         angular_jacobians: np.ndarray | None = None,
         angular_velocities: np.ndarray | None = None,
+        locked: tuple[int, ...] = (),
     ) -> QPResult:
         """Joint velocities for one tick.
 
@@ -135,6 +146,7 @@ class HybridQP:
             joint_targets: {variable index: desired velocity} for directly commanded joints.
             angular_jacobians: ``(m, 3, 15)`` angular Jacobians of the fingertips (pad rolling).
             angular_velocities: ``(m, 3)`` their desired angular velocities.
+            locked: variables held still this tick (e.g. the spread of a two-finger grasp).
         """
         w = self.weights
         rows = contact_jacobians.reshape(-1, contact_jacobians.shape[-1]) @ self.coupling
@@ -153,9 +165,21 @@ class HybridQP:
             gradient[var] -= w.joint_target * speed
         hessian[np.diag_indices(N_VARS)] += w.regularisation
         low, high = self.bounds(q_independent)
+        if locked:
+            index = list(locked)
+            hessian[index, :] = 0.0
+            hessian[:, index] = 0.0
+            hessian[index, index] = 1.0
+            gradient[index] = 0.0
+            low[index] = high[index] = 0.0
         reduced = np.linalg.solve(hessian, -gradient)
-        bounded = bool(np.any(reduced < low) or np.any(reduced > high))
-        if bounded:
+        # A violation below BOUND_TOLERANCE (rad/s) is clipped, not worth a bounded solve.
+        bounded = bool(
+            np.any(reduced < low - BOUND_TOLERANCE) or np.any(reduced > high + BOUND_TOLERANCE)
+        )
+        if not bounded:
+            np.clip(reduced, low, high, out=reduced)
+        else:
             self.osqp_calls += 1
             self._solver.update(Px=hessian[self._p_rows, self._p_cols], q=gradient, l=low, u=high)
             result = self._solver.solve(raise_error=False)

@@ -81,10 +81,12 @@ def sample_pregrasp(
     )
     # Aim at a random point of the object's surface facing the palm (rims included), and let the
     # open fingertips reach up to a few centimetres past it.
+    # The tripod closes around the object, so for three contacts aim near its axis.
+    spread_xy = 0.7 if contacts == 2 else 0.2
     inside = np.array(
         [
-            rng.uniform(-0.7, 0.7) * obj.radius,
-            rng.uniform(-0.7, 0.7) * obj.radius,
+            rng.uniform(-spread_xy, spread_xy) * obj.radius,
+            rng.uniform(-spread_xy, spread_xy) * obj.radius,
             rng.uniform(-1.0, 1.0) * obj.half_height,
         ]
     )

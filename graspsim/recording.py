@@ -7,7 +7,8 @@ Written after the trial from its per-tick trace, so recording costs the control 
 
 Entities: ``world/<body>/<geom>`` (robot links, object, table as primitives; bodies move on the
 ``tick`` timeline), ``world/contacts/{sensed,true}_normals`` (arrows), ``world/contacts/
-fingertip_forces`` (arrows, sensed), ``residuals/{eps_f,eps_m}/{sensed,true}`` (time series),
+fingertip_forces`` (arrows, sensed), ``world/contacts/commanded_velocities`` (the law's contact
+velocities), ``residuals/{eps_f,eps_m}/{sensed,true}`` (time series),
 ``controller/mode`` and ``controller/outcome`` (text). The default blueprint puts the 3D view
 beside the time series.
 """
@@ -26,6 +27,7 @@ from graspsim.trial import TrialConfig, TrialRecord, _scene_for
 
 ARROW_LENGTH = 0.03  # m, drawn length of a unit normal
 FORCE_SCALE = 0.02  # m per N
+VELOCITY_SCALE = 2.0  # m per m/s: 1 cm/s is drawn 2 cm long
 
 
 def _xyzw(wxyz: np.ndarray) -> list[float]:

@@ -143,3 +143,75 @@ def test_trial_command_rejects_bad_input(argv, capsys):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error" in err[0]
+
+
+#: A towel-roll 3-contact start at 0.62 rad (palm normal to major axis).
+THREE_CONTACT_SEED = 16
+SETTLE_TICKS = 50  # the first contact transient, excluded from the sliding checks
+
+
+@pytest.fixture(scope="module")
+def three_contact_record():
+    return run_trial(TrialConfig(object="towel_roll", contacts=3), THREE_CONTACT_SEED)
+
+
+def test_towel_roll_three_contacts_converges_to_a_top_grasp(three_contact_record):
+    record = three_contact_record
+    assert record.outcome == "converged"
+    assert record.orientation_initial > 0.5
+    assert record.orientation_final < 0.3
+
+
+def _sliding_pairs(record):
+    """(previous, current) trace frames after the transient, with no QP bound active."""
+    trace = record.trace
+    return [
+        (trace[k - 1], trace[k])
+        for k in range(SETTLE_TICKS + 1, len(trace))
+        if not trace[k]["qp_bounded"]
+    ]
+
+
+def _true_normal_forces(record):
+    """True normal force of every finger the controller used, at the instant it was sensed."""
+    forces = []
+    for previous, current in _sliding_pairs(record):
+        for i in np.flatnonzero(current["sensed_active"]):
+            touching = previous["true_touching"][i]
+            normal = previous["true_forces"][i] @ previous["true_normals"][i]
+            forces.append(abs(normal) if touching else 0.0)
+    return np.array(forces)
+
+
+def test_normal_force_stays_near_setpoint_while_sliding(converging_record, three_contact_record):
+    """Setpoint 1 N. Measured share of sliding ticks within ±50 %: 93 % (2 contacts, seed 17)
+    and 92 % (3 contacts, seed 16); the issue's "stays within" does not hold on every tick."""
+    for record, share in ((converging_record[1], 0.9), (three_contact_record, 0.75)):
+        forces = _true_normal_forces(record)
+        assert len(forces) > 200
+        assert np.median(forces) == pytest.approx(1.0, abs=0.15)
+        assert np.mean(np.abs(forces - 1.0) <= 0.5) >= share
+
+
+def test_true_tangential_displacement_follows_the_command(converging_record, three_contact_record):
+    """Median over sliding ticks: magnitude within 20 %, direction within 15°. Measured: ratio
+    0.94 / 0.92, direction 5.9° / 3.9° (2 / 3 contacts); per tick only 59 % / 71 % of the ticks
+    meet both bounds (stick-slip of the pads)."""
+    for record in (converging_record[1], three_contact_record):
+        ratios, angles = [], []
+        for previous, current in _sliding_pairs(record):
+            command = current["commanded_velocities"] * 0.02
+            for i in range(3):
+                moving = np.linalg.norm(command[i]) > 4e-5
+                touching = previous["true_touching"][i] and current["true_touching"][i]
+                if not (moving and touching):
+                    continue
+                normal = previous["true_normals"][i]
+                step = current["true_positions"][i] - previous["true_positions"][i]
+                step -= normal * (step @ normal)
+                ratios.append(np.linalg.norm(step) / np.linalg.norm(command[i]))
+                cosine = step @ command[i] / (np.linalg.norm(step) * np.linalg.norm(command[i]))
+                angles.append(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
+        assert len(ratios) > 100
+        assert np.median(ratios) == pytest.approx(1.0, abs=0.2)
+        assert np.median(angles) < 15.0
