@@ -45,6 +45,7 @@ from graspsim.posing import arm_configuration_for_palm
 from graspsim.pregrasp import sample_pregrasp
 from graspsim.robot_index import FINGERS
 from graspsim.scene import Scene, SceneConfig, build_scene
+from graspsim.validation import grasp_epsilon, pose_in_palm, relative_motion
 
 OUTCOMES = (
     "converged",
@@ -76,6 +77,15 @@ PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
 CURVATURE_MIN_STEP = 3e-4
 CURVATURE_MAX = 100.0
 CURVATURE_FORGETTING = 0.95
+#: Lift test (issue 5): squeeze force per fingertip (N) and its settling time, lift height and
+#: speed, hold time, and the largest slip relative to the palm that still counts as held.
+LIFT_SQUEEZE_FORCE = 6.0
+LIFT_SQUEEZE_S = 1.5
+LIFT_HEIGHT = 0.10
+LIFT_SPEED = 0.05
+LIFT_HOLD_S = 2.0
+LIFT_MAX_SLIP_M = 0.01
+LIFT_MAX_SLIP_RAD = np.radians(10.0)
 #: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
 FREE_FINGER_CLOSING = 0.25
 HAND_VELOCITY_LIMIT = 1.5
@@ -109,6 +119,7 @@ class TrialConfig:
     max_closing_s: float = 4.0
     noise: bool = True
     hold_object: bool = True
+    validate: bool = True
 
     def __post_init__(self) -> None:
         object_spec(self.object)
@@ -144,6 +155,8 @@ class TrialRecord:
     final_contacts: list[dict]
     wall_s: float
     reason: str = ""
+    epsilon: float | None = None
+    lift: dict | None = None
     history: dict[str, list[float]] = field(default_factory=dict)
     trace: list[dict] = field(default_factory=list, repr=False)
 
@@ -398,9 +411,20 @@ class _Trial:
 
     # -- per tick -------------------------------------------------------------------------------
 
-    def _track(self, sensed: SensedContacts, tangential: np.ndarray) -> None:
-        """Hybrid force-position step: QP over the joint velocities, integrate into targets."""
+    def _track(
+        self,
+        sensed: SensedContacts,
+        tangential: np.ndarray,
+        setpoint: float | None = None,
+        carry: np.ndarray | None = None,
+    ) -> None:
+        """Hybrid force-position step: QP over the joint velocities, integrate into targets.
+
+        ``setpoint`` overrides the normal force setpoint (the lift test's squeeze); ``carry`` is a
+        world velocity added to every tracked contact (the lift itself).
+        """
         cfg = self.config
+        setpoint = cfg.force_setpoint if setpoint is None else setpoint
         q = self.data.qpos[self.robot.robot_qpos]
         self.kin.update(q)
         # A finger that lost contact keeps its last sensed contact for memory_ticks and is pushed
@@ -410,7 +434,7 @@ class _Trial:
         tracked = np.flatnonzero(memory.age <= cfg.memory_ticks)
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)
         normal_speed = np.clip(
-            cfg.admittance_gain * (pressing - cfg.force_setpoint),
+            cfg.admittance_gain * (pressing - setpoint),
             -cfg.normal_speed_cap,
             cfg.normal_speed_cap,
         )
@@ -445,6 +469,8 @@ class _Trial:
         targets = (
             scale * tangential[tracked] + normal_speed[tracked, None] * memory.normals[tracked]
         )
+        if carry is not None:
+            targets += carry
         # Close, by joint, the fingers of a virtual finger that has no contact left to track;
         # a finger whose partner holds the contact stays where it is.
         joint_targets = {
@@ -554,6 +580,34 @@ class _Trial:
             }
         )
 
+    def lift_test(self) -> dict:
+        """Squeeze to ``LIFT_SQUEEZE_FORCE``, release the object, lift it ``LIFT_HEIGHT`` at
+        ``LIFT_SPEED``, hold ``LIFT_HOLD_S``; ``held`` when the object moved less than 1 cm and
+        10° relative to the palm (issue 5). Driven by the sensed contacts like the synthesis."""
+        zero = np.zeros((len(FINGERS), 3))
+        up = np.array([0.0, 0.0, LIFT_SPEED])
+        phases = (
+            (LIFT_SQUEEZE_S, None),
+            (LIFT_HEIGHT / LIFT_SPEED, up),
+            (LIFT_HOLD_S, None),
+        )
+        before = None
+        start_height = self.data.xpos[self.scene.object_body][2]
+        for index, (seconds, carry) in enumerate(phases):
+            if index == 1:
+                self.scene.hold_object(False)
+                before = pose_in_palm(self.scene)
+            for _ in range(round(seconds / self.dt)):
+                sensed = self.sensor.read(self.data)
+                self._track(sensed, zero, setpoint=LIFT_SQUEEZE_FORCE, carry=carry)
+                self._physics_ticks(1)
+                if self._unstable():
+                    return {"held": False, "slip_m": None, "slip_rad": None, "reason": self.reason}
+        shift, angle = relative_motion(before, pose_in_palm(self.scene))
+        lifted = float(self.data.xpos[self.scene.object_body][2] - start_height)
+        held = shift < LIFT_MAX_SLIP_M and angle < LIFT_MAX_SLIP_RAD
+        return {"held": bool(held), "slip_m": shift, "slip_rad": angle, "lifted_m": lifted}
+
     def orientation(self) -> float:
         """Hand orientation now, from the true contacts (sensed if the truth lacks a finger)."""
         truth = true_contacts(self.scene)
@@ -609,6 +663,12 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
             outcome, ticks, size = trial.control()
     history = trial.history
     last = {key: (values[-1] if values else float("nan")) for key, values in history.items()}
+    orientation_final = trial.orientation()
+    final_contacts = trial.final_contacts()
+    epsilon = lift = None
+    if outcome == "converged" and config.validate:
+        epsilon = grasp_epsilon(trial.scene)
+        lift = trial.lift_test()
     return TrialRecord(
         seed=seed,
         object=config.object,
@@ -617,15 +677,17 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
         outcome=outcome,
         ticks=ticks,
         orientation_initial=orientation_initial,
-        orientation_final=trial.orientation(),
+        orientation_final=orientation_final,
         eps_f_final=last["eps_f_true"],
         eps_m_final=last["eps_m_true"],
         eps_f_sensed_final=last["eps_f_sensed"],
         eps_m_sensed_final=last["eps_m_sensed"],
         grasp_size=size,
-        final_contacts=trial.final_contacts(),
+        final_contacts=final_contacts,
         wall_s=time.perf_counter() - wall,
         reason=reason or trial.reason,
+        epsilon=epsilon,
+        lift=lift,
         history=history,
         trace=trial.trace,
     )
