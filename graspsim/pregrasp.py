@@ -14,6 +14,7 @@ initial orientations 1.35-1.57 rad), so Fig. 4a's broad start is not reproduced 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +37,8 @@ class PreGrasp:
     roll: float
 
 
+#: How far outside the object the aiming ray starts (m).
+RAY_START = 0.5
 #: Palm site to the end of a straight fingertip pad (finger reach 0.114 m + pad radius 0.012 m).
 FINGERTIP_END = 0.126
 
@@ -59,8 +62,15 @@ def sample_pregrasp(
     centre: np.ndarray,
     contacts: int,
     robot_xy: np.ndarray,
-) -> PreGrasp:
-    """Draw a palm pose about the object centred at ``centre``, approached from the robot's side."""
+    surface_distance: Callable[[np.ndarray, np.ndarray], float | None] | None = None,
+) -> PreGrasp | None:
+    """Draw a palm pose about the object centred at ``centre``, approached from the robot's side.
+
+    ``surface_distance(start, direction)`` gives the distance from a world point along a unit
+    direction to the object's surface (None if the ray misses): the object's model as known from
+    vision. Without it the object's bounding cylinder stands in. Returns None when the drawn aim
+    misses the object.
+    """
     towards_object = np.asarray(centre[:2], dtype=float) - np.asarray(robot_xy, dtype=float)
     azimuth0 = np.arctan2(towards_object[1], towards_object[0])
     azimuth = azimuth0 + rng.uniform(-0.5, 0.5)
@@ -90,7 +100,14 @@ def sample_pregrasp(
             rng.uniform(-1.0, 1.0) * obj.half_height,
         ]
     )
-    surface = inside - _ray_exit(inside, -approach, obj.radius, obj.half_height) * approach
+    if surface_distance is None:
+        surface = inside - _ray_exit(inside, -approach, obj.radius, obj.half_height) * approach
+    else:
+        outside = np.asarray(centre, dtype=float) + inside - RAY_START * approach
+        hit = surface_distance(outside, approach)
+        if hit is None:
+            return None
+        surface = outside + hit * approach - np.asarray(centre, dtype=float)
     depth = rng.uniform(0.0, 0.05)
     rotation = look_at_rotation(approach, roll=roll)
     shift = rotation @ np.array([rng.uniform(-0.01, 0.01), rng.uniform(-0.05, 0.05), 0.0])

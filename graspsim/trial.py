@@ -62,6 +62,9 @@ SPREAD_VAR = N_ARM
 INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
 ARM_VELOCITY_LIMIT = 1.0
 PREGRASP_DRAWS = 100
+#: Geom groups the aiming ray sees: 0 (objects); the robot's geoms are group 2 and static geoms
+#: (table, floor) are excluded by the ray call.
+OBJECT_GEOM_GROUPS = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
 #: Pre-grasp arm poses keep this far from every joint limit (rad).
 PREGRASP_LIMIT_ROOM = 0.1
 #: Arm joints closer than LIMIT_ZONE (rad) to a limit get a joint task pushing them away at
@@ -291,6 +294,7 @@ class _Trial:
             "eps_m_true": [],
         }
         self.trace: list[dict] = []
+        self._ray_geom = np.zeros(1, dtype=np.int32)
         self.contact_memory = _ContactMemory(len(FINGERS), config.memory_ticks)
         self.reason = ""
 
@@ -304,8 +308,15 @@ class _Trial:
         data, robot = self.data, self.robot
         for _ in range(PREGRASP_DRAWS):
             pre = sample_pregrasp(
-                self.rng, obj, centre, cfg.contacts, np.asarray(scene.config.base_pos[:2])
+                self.rng,
+                obj,
+                centre,
+                cfg.contacts,
+                np.asarray(scene.config.base_pos[:2]),
+                self._object_surface_distance,
             )
+            if pre is None:
+                continue
             hand = np.zeros(8)
             hand[[0, 3]] = pre.spread
             arm, error = arm_configuration_for_palm(self.kin, pre.palm, hand)
@@ -329,6 +340,14 @@ class _Trial:
         self._physics(0.2)
         self.sensor.tare(data)
         return ""
+
+    def _object_surface_distance(self, start: np.ndarray, direction: np.ndarray) -> float | None:
+        """Ray distance to the object's surface at its known (resting) pose, None on a miss."""
+        self.scene.reset()
+        hit = mujoco.mj_ray(
+            self.model, self.data, start, direction, OBJECT_GEOM_GROUPS, 0, -1, self._ray_geom
+        )
+        return hit if hit >= 0 and self.scene.object_geom_mask[self._ray_geom[0]] else None
 
     def close(self) -> str:
         """Guarded closing of every finger until it senses contact; '' or a failure outcome."""
