@@ -7,6 +7,7 @@ residuals about the contact centroid, Cartesian tangential velocities (k, 3), v_
     v = LAWS["approx_null_space"](Contacts(r, n))       # eq. (25)
 """
 
+from controllers._linalg import cross
 from controllers.approx_null_space_law import approx_null_space_law
 from controllers.contacts import Contacts
 from controllers.force_closure import (
@@ -40,6 +41,7 @@ __all__ = [
     "approx_null_space_law",
     "common_tangent_frames",
     "contact_wrenches",
+    "cross",
     "distribute_velocities",
     "eps_f",
     "eps_m",

@@ -17,6 +17,7 @@ at the member's own normal (so that v_i · n_i = 0 holds for every physical cont
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -26,7 +27,14 @@ from controllers.contacts import Contacts
 
 
 def _membership(groups: Sequence[Sequence[int]], k: int) -> tuple[Array, Array]:
-    """(W, owner): W (g, k) averaging weights, owner (k,) the group of each contact."""
+    """(W, owner): W (g, k) averaging weights, owner (k,) the group of each contact.
+
+    Cached by group layout: a control loop asks for the same few layouts every tick."""
+    return _membership_cached(tuple(tuple(int(i) for i in g) for g in groups), k)
+
+
+@functools.lru_cache(maxsize=256)
+def _membership_cached(groups: tuple[tuple[int, ...], ...], k: int) -> tuple[Array, Array]:
     owner = np.full(k, -1, dtype=np.intp)
     for gi, members in enumerate(groups):
         if len(members) == 0:
@@ -43,6 +51,8 @@ def _membership(groups: Sequence[Sequence[int]], k: int) -> tuple[Array, Array]:
     w = np.zeros((len(groups), k))
     w[owner, np.arange(k)] = 1.0
     w /= w.sum(axis=1, keepdims=True)
+    w.setflags(write=False)
+    owner.setflags(write=False)
     return w, owner
 
 

@@ -180,8 +180,50 @@ class HybridQP:
         if not bounded:
             np.clip(reduced, low, high, out=reduced)
         else:
-            self.osqp_calls += 1
-            self._solver.update(Px=hessian[self._p_rows, self._p_cols], q=gradient, l=low, u=high)
-            result = self._solver.solve(raise_error=False)
-            reduced = np.clip(result.x, low, high) if result.x is not None else np.zeros(N_VARS)
+            solution = _box_active_set(hessian, gradient, low, high, reduced)
+            if solution is None:
+                self.osqp_calls += 1
+                self._solver.update(
+                    Px=hessian[self._p_rows, self._p_cols], q=gradient, l=low, u=high
+                )
+                result = self._solver.solve(raise_error=False)
+                solution = (
+                    np.clip(result.x, low, high) if result.x is not None else np.zeros(N_VARS)
+                )
+            reduced = solution
         return QPResult(qdot=self.coupling @ reduced, reduced=reduced, bounded=bounded)
+
+
+def _box_active_set(
+    hessian: np.ndarray,
+    gradient: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    unconstrained: np.ndarray,
+    iterations: int = 2 * N_VARS,
+) -> np.ndarray | None:
+    """min ½xᵀHx + gᵀx, low <= x <= high, by a primal active set started from the bounds the
+    unconstrained minimiser violates; None if it has not settled in ``iterations`` (the caller
+    then asks OSQP). Written by hand because one or two active bounds are the usual case here and
+    a couple of 11 × 11 solves cost a fraction of an OSQP update with re-factorisation."""
+    at_low = unconstrained < low
+    at_high = unconstrained > high
+    x = np.clip(unconstrained, low, high)
+    for _ in range(iterations):
+        free = ~(at_low | at_high)
+        x[at_low], x[at_high] = low[at_low], high[at_high]
+        if free.any():
+            rhs = -(gradient[free] + hessian[np.ix_(free, ~free)] @ x[~free])
+            x[free] = np.linalg.solve(hessian[np.ix_(free, free)], rhs)
+        below, above = free & (x < low - 1e-12), free & (x > high + 1e-12)
+        if below.any() or above.any():
+            at_low |= below
+            at_high |= above
+            continue
+        slope = hessian @ x + gradient  # at an optimum: >= 0 on lower bounds, <= 0 on upper
+        wrong = (at_low & (slope < -1e-12)) | (at_high & (slope > 1e-12))
+        if not wrong.any():
+            return x
+        worst = int(np.argmax(np.where(wrong, np.abs(slope), -1.0)))
+        at_low[worst] = at_high[worst] = False
+    return None

@@ -33,7 +33,15 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from controllers import LAWS, Contacts, distribute_velocities, eps_f, eps_m, virtual_contacts
+from controllers import (
+    LAWS,
+    Contacts,
+    cross,
+    distribute_velocities,
+    eps_f,
+    eps_m,
+    virtual_contacts,
+)
 from graspsim.contact_sensing import ContactSensor, SensedContacts
 from graspsim.ground_truth import collisions, object_axis, true_contacts
 from graspsim.hybrid_qp import LIMIT_MARGIN, N_ARM, HybridQP, QPWeights
@@ -341,6 +349,18 @@ class _Trial:
         self.sensor.tare(data)
         return ""
 
+    def prepare(self) -> tuple[str, str]:
+        """Pre-grasp, preshape, tare and close, re-placing the hand when closing felt nothing
+        (as the operator would); returns (reason the start failed, closing failure outcome)."""
+        for attempt in range(1, CLOSING_ATTEMPTS + 1):
+            reason = self.start()
+            if reason:
+                return reason, ""
+            failure = self.close()
+            if failure != "contact_lost" or attempt == CLOSING_ATTEMPTS:
+                return "", failure
+        return "", "contact_lost"
+
     def _object_surface_distance(self, start: np.ndarray, direction: np.ndarray) -> float | None:
         """Ray distance to the object's surface at its known (resting) pose, None on a miss."""
         self.scene.reset()
@@ -457,30 +477,28 @@ class _Trial:
             -cfg.normal_speed_cap,
             cfg.normal_speed_cap,
         )
-        nv = self.kin.model.nv
-        jacobians = np.zeros((len(tracked), 3, nv))
-        angular = np.zeros((len(tracked), 3, nv))
-        rolling = np.zeros((len(tracked), 3))
+        # The pad is a sphere: the contact on the object follows the pad's centre (the site),
+        # whatever the pad's spin, so the centre is what tracks the contact velocity.
+        jacobians = np.zeros((len(tracked), 6, self.kin.model.nv))
         for row, i in enumerate(tracked):
-            frame = self.tip_frames[i]
-            jac = self.kin.jacobian(frame)
-            site = self.kin.placement(frame)
-            offset = memory.positions[i] - site.translation
-            # The pad is a sphere: the contact on the object follows the pad's centre (the site),
-            # whatever the pad's spin, so the centre is what tracks the contact velocity.
-            jacobians[row] = jac[:3]
-            angular[row] = jac[3:]
-            # Roll the pad when the contact direction s strays more than the dead band from the
-            # pad's front s*: a tip turning at ω moves a fixed contact by ds = -ω x s, so ω runs
-            # along s* x s. Rolling also moves the contact on the object, which the law does not
-            # model, hence the dead band.
-            pad_front = site.rotation @ PAD_FRONT
-            direction = offset / max(np.linalg.norm(offset), 1e-9)
-            axis = np.cross(pad_front, direction)
-            sine = np.linalg.norm(axis)
-            stray = np.arctan2(sine, pad_front @ direction) - cfg.pad_dead_band
-            if stray > 0 and sine > 1e-9:
-                rolling[row] = cfg.pad_roll_gain * stray * axis / sine
+            jacobians[row] = self.kin.jacobian(self.tip_frames[i])
+        # Roll the pad when the contact direction s strays more than the dead band from the pad's
+        # front s*: a tip turning at ω moves a fixed contact by ds = -ω x s, so ω runs along
+        # s* x s. Rolling also moves the contact on the object, which the law does not model,
+        # hence the dead band.
+        sites = self.robot.tip_sites[tracked]
+        offsets = memory.positions[tracked] - self.data.site_xpos[sites]
+        directions = offsets / np.maximum(np.linalg.norm(offsets, axis=1, keepdims=True), 1e-9)
+        pad_front = self.data.site_xmat[sites].reshape(-1, 3, 3) @ PAD_FRONT
+        axes = cross(pad_front, directions)
+        sines = np.linalg.norm(axes, axis=1)
+        stray = np.arctan2(sines, np.einsum("ij,ij->i", pad_front, directions))
+        stray -= cfg.pad_dead_band
+        rolling = np.where(
+            ((stray > 0) & (sines > 1e-9))[:, None],
+            cfg.pad_roll_gain * stray[:, None] * axes / np.maximum(sines, 1e-9)[:, None],
+            0.0,
+        )
         # The pad's centre runs on a surface offset by the pad radius: to move the contact at v
         # on a surface of curvature κ, the centre moves at v (1 + R κ).
         kappa = memory.curvature_along(tracked, tangential[tracked])
@@ -509,7 +527,13 @@ class _Trial:
         # Two contacts: F1 and F2 stay side by side (the spread motor is not backdrivable).
         locked = (SPREAD_VAR,) if cfg.contacts == 2 else ()
         result = self.qp.solve(
-            full_target, jacobians, targets, joint_targets, angular, rolling, locked
+            full_target,
+            jacobians[:, :3],
+            targets,
+            joint_targets,
+            jacobians[:, 3:],
+            rolling,
+            locked,
         )
         self.q_target += result.reduced * self.dt
         np.clip(self.q_target, self._ctrl_low, self._ctrl_high, out=self.q_target)
@@ -665,16 +689,10 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
     trial = _Trial(config, seed)
     outcome, ticks, size = "", 0, float("nan")
     orientation_initial = float("nan")
-    for attempt in range(1, CLOSING_ATTEMPTS + 1):
-        reason = trial.start()
-        if reason:
-            outcome = "unstable"
-            break
-        # Closing on nothing (all sensed): the robot re-places the hand, as the operator would.
-        failure = trial.close()
-        if failure != "contact_lost" or attempt == CLOSING_ATTEMPTS:
-            break
-    if not reason:
+    reason, failure = trial.prepare()
+    if reason:
+        outcome = "unstable"
+    else:
         orientation_initial = trial.orientation()
         if failure:
             outcome = failure

@@ -60,6 +60,27 @@ def test_hybrid_qp_matches_a_fresh_qpsolvers_solution(active_bound):
     np.testing.assert_allclose(result.reduced, reference, atol=1e-4)
 
 
+def test_box_active_set_matches_qpsolvers_on_random_box_qps():
+    from graspsim.hybrid_qp import _box_active_set
+
+    rng = np.random.default_rng(11)
+    solved = 0
+    for _ in range(40):
+        basis = rng.normal(size=(9, N_VARS))
+        hessian = basis.T @ basis + 1e-3 * np.eye(N_VARS)
+        gradient = rng.normal(size=N_VARS) * 3.0
+        low, high = -rng.uniform(0.0, 1.0, N_VARS), rng.uniform(0.0, 1.0, N_VARS)
+        unconstrained = np.linalg.solve(hessian, -gradient)
+        result = _box_active_set(hessian, gradient, low, high, unconstrained)
+        reference = qpsolvers.solve_qp(
+            hessian, gradient, lb=low, ub=high, solver="osqp", eps_abs=1e-10, eps_rel=1e-10
+        )
+        if result is not None:
+            solved += 1
+            np.testing.assert_allclose(result, reference, atol=1e-4)
+    assert solved == 40
+
+
 def test_same_seed_same_record(converging_record):
     config, first = converging_record
     second = run_trial(config, CONVERGING_SEED)
