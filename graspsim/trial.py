@@ -292,6 +292,9 @@ class _Trial:
         self.qp_bounded = False
         model = self.model
         servo_dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+        stall_margin = LIMIT_MARGIN + 0.01
+        self._arm_stall_low = model.actuator_ctrlrange[:N_ARM, 0] + stall_margin
+        self._arm_stall_high = model.actuator_ctrlrange[:N_ARM, 1] - stall_margin
         self.servo_lead = (-model.actuator_biasprm[:, 2] + model.dof_damping[servo_dofs]) / (
             model.actuator_gainprm[:, 0]
         )
@@ -554,10 +557,8 @@ class _Trial:
 
     def _at_limit(self) -> bool:
         """An arm joint held by the QP's limit damper (within its margin of a limit)."""
-        margin = LIMIT_MARGIN + 0.01
-        low, high = self._ctrl_low, self._ctrl_high
         arm = self.q_target[:N_ARM]
-        return bool(np.any(arm <= low[:N_ARM] + margin) or np.any(arm >= high[:N_ARM] - margin))
+        return bool(((arm <= self._arm_stall_low) | (arm >= self._arm_stall_high)).any())
 
     def _physics(self, seconds: float) -> None:
         for _ in range(round(seconds / self.model.opt.timestep)):
