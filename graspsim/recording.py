@@ -144,8 +144,8 @@ def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> P
                 value = history[f"{key}_{source}"][tick - 1]
                 if np.isfinite(value):
                     rec.log(f"residuals/{key}/{source}", rr.Scalars([value]))
-        if tick == 1:
-            rec.log("controller/mode", rr.TextLog(f"law {record.law}, {record.contacts} contacts"))
+        if tick == 1 or frame["mode"] != record.trace[tick - 2]["mode"]:
+            rec.log("controller/mode", rr.TextLog(frame["mode"]))
     rec.set_time("tick", sequence=max(len(record.trace), 1))
     rec.log(
         "controller/outcome",

@@ -40,8 +40,10 @@ from controllers import (
     distribute_velocities,
     eps_f,
     eps_m,
+    is_parallel_opposition,
     virtual_contacts,
 )
+from controllers.switching_law import BETA as SWITCHING_BETA
 from graspsim.contact_sensing import ContactSensor, SensedContacts
 from graspsim.ground_truth import collisions, object_axis, true_contacts
 from graspsim.hybrid_qp import LIMIT_MARGIN, N_ARM, HybridQP, QPWeights
@@ -421,7 +423,9 @@ class _Trial:
                 lost_for = 0
             eps_f_now, eps_m_now = grasp.residuals() if grasp else (np.nan, np.nan)
             velocities = np.zeros((len(FINGERS), 3))
+            mode = "no contact"
             if grasp is not None:
+                mode = self._mode(grasp.virtual, eps_f_now)
                 speed = cfg.speed_gain * law(grasp.virtual, **cfg.law_params)
                 # One factor for all contacts keeps the law's direction in contact space.
                 fastest = float(np.max(np.linalg.norm(speed, axis=1)))
@@ -431,7 +435,7 @@ class _Trial:
                 )
             self._track(sensed, velocities)
             self._physics_ticks(1)
-            self._record(sensed, velocities, eps_f_now, eps_m_now, size)
+            self._record(sensed, velocities, eps_f_now, eps_m_now, size, mode)
             if self._unstable():
                 return "unstable", tick, size
             hits = collisions(self.scene)
@@ -452,6 +456,17 @@ class _Trial:
         return "timeout", cfg.max_ticks, size
 
     # -- per tick -------------------------------------------------------------------------------
+
+    def _mode(self, virtual: Contacts, eps_f_now: float) -> str:
+        """What the law is doing: escaping parallel opposition (eq. 5), or for the switching law
+        whether the moment term is on (eq. 18, |f| <= β), else the law's own name."""
+        params = self.config.law_params
+        if params.get("escape", True) and is_parallel_opposition(virtual):
+            return "escape (eq. 5)"
+        if self.config.law == "switching":
+            beta = params.get("beta", SWITCHING_BETA)
+            return "switching: force + moment" if 2 * eps_f_now <= beta**2 else "switching: force"
+        return self.config.law
 
     def _track(
         self,
@@ -600,6 +615,7 @@ class _Trial:
         eps_f: float,
         eps_m: float,
         size: float,
+        mode: str,
     ) -> None:
         truth = true_contacts(self.scene)
         grasp = _grasp(truth.positions, truth.normals, truth.touching, self.config.contacts, size)
@@ -616,6 +632,7 @@ class _Trial:
                 "sensed_forces": sensed.force_world.copy(),
                 "commanded_velocities": commanded,
                 "qp_bounded": self.qp_bounded,
+                "mode": mode,
                 "true_positions": truth.positions,
                 "true_normals": truth.normals,
                 "true_touching": truth.touching,
