@@ -14,6 +14,8 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from controllers import LAWS
 from experiments.cli import (
     OneLineParser,
@@ -114,6 +116,16 @@ def main(argv: list[str] | None = None) -> int:
         f"eps_f {record.eps_f_final:.3g}, eps_m {record.eps_m_final:.3g} (ground truth); "
         f"wall {record.wall_s:.2f} s"
     )
+    if record.lift is not None:
+        lift = record.lift
+        epsilon = "n/a" if record.epsilon is None else f"{record.epsilon:.3g}"
+        if lift["slip_m"] is None:
+            outcome = f"NOT held ({lift.get('reason', 'lift test failed')})"
+        else:
+            held = "held" if lift["held"] else "NOT held"
+            slip = f"{lift['slip_m'] * 1000:.1f} mm, {np.degrees(lift['slip_rad']):.1f} deg"
+            outcome = f"{held} (slip {slip})"
+        print(f"validation: Ferrari-Canny epsilon {epsilon}; lift {outcome}")
     if args.out:
         args.out.write_text(json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n")
         print(f"record: {args.out}")
