@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 
 import mujoco
@@ -70,7 +70,9 @@ OUTCOMES = (
 FINGER_GROUPS = {2: ((0, 1), (2,)), 3: ((0,), (1,), (2,))}
 SPREAD_VAR = N_ARM
 INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
+#: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
+HAND_VELOCITY_LIMIT = 1.5
 PREGRASP_DRAWS = 100
 #: Geom groups the aiming ray sees: 0 (objects); the robot's geoms are group 2 and static geoms
 #: (table, floor) are excluded by the ray call.
@@ -101,7 +103,6 @@ LIFT_MAX_SLIP_M = 0.01
 LIFT_MAX_SLIP_RAD = np.radians(10.0)
 #: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
 FREE_FINGER_CLOSING = 0.25
-HAND_VELOCITY_LIMIT = 1.5
 
 
 @dataclass(frozen=True)
@@ -175,11 +176,8 @@ class TrialRecord:
 
     def to_json(self, with_history: bool = True) -> dict:
         """A JSON-ready dict (no per-tick contact trace; the rerun recording holds that)."""
-        record = asdict(self)
-        record.pop("trace")
-        if not with_history:
-            record.pop("history")
-        return record
+        skip = {"trace"} if with_history else {"trace", "history"}
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
 
 
 @lru_cache(maxsize=4)
