@@ -1,0 +1,170 @@
+"""The control laws side by side on the paper's experiments, on the same seeds.
+
+    python -m experiments.compare [--trials 10] [--workers W] [--out out/compare]
+
+Runs ``force`` (eq. 3), ``switching`` (eq. 18), ``approx_null_space`` (eq. 25, the paper's
+experiments) and ``null_space`` (eq. 7, which needs the object's curvature: "oracle curvature")
+on the towel roll with 2 and 3 contacts and on both bottles, trial seeds 0..N-1 for every pair, and
+writes OUT/compare.md and OUT/compare.json (outcomes, median ticks to convergence, final true
+residuals, Ferrari-Canny ε, lift rate). Each (experiment, law) pair is an ordinary batch in
+OUT/<experiment>/<law>/ (trials.jsonl, summary.json, figures), so ``--resume`` continues an
+interrupted comparison.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+from experiments.batch import DEFAULT_LAW, SEED_STRIDE, BatchError, Experiment, run_batch
+from experiments.cli import OneLineParser, non_negative_int, positive_int
+from graspsim.trial import TrialConfig
+
+LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")
+LABELS = {
+    "force": "force (eq. 3)",
+    "switching": "switching (eq. 18)",
+    "approx_null_space": "approx_null_space (eq. 25)",
+    "null_space": "null_space (eq. 7, oracle curvature)",
+}
+EXPERIMENTS = {
+    "towel_roll_2": ("towel_roll", 2),
+    "towel_roll_3": ("towel_roll", 3),
+    "squirt_bottle": ("squirt_bottle", 2),
+    "detergent_bottle": ("detergent_bottle", 2),
+}
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(
+        prog="python -m experiments.compare",
+        description="Compare the force, switching, approx_null_space and null_space (oracle "
+        "curvature) laws on the towel roll (2 and 3 contacts) and both bottles, same seeds.",
+    )
+    parser.add_argument(
+        "--trials", type=positive_int, default=10, help="trials per law and experiment (10)"
+    )
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="base seed, as in the experiments"
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=os.cpu_count() or 1,
+        help=f"parallel worker processes (default: all {os.cpu_count()} cores)",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("out/compare"), help="output folder (out/compare)"
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue an interrupted comparison in OUT"
+    )
+    parser.add_argument(
+        "--max-ticks",
+        type=positive_int,
+        default=TrialConfig.max_ticks,
+        help=f"advanced: a trial's timeout in controller ticks (default {TrialConfig.max_ticks})",
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    return parser
+
+
+def row(experiment: str, law: str, summary: dict) -> dict:
+    """One line of the table from a batch summary."""
+    conv = summary["convergence"]
+    unsupported = [
+        reason
+        for reason in summary["reasons"]
+        if "shape_operators" in reason or "needs surface curvature" in reason
+    ]
+    return {
+        "experiment": experiment,
+        "law": law,
+        "label": LABELS[law],
+        "trials": summary["trials"],
+        "outcomes": {k: v for k, v in summary["outcomes"].items() if v},
+        "converged": conv["converged"],
+        "median_ticks": conv["ticks"]["median"],
+        "eps_f_final_median": conv["eps_f_final"]["median"],
+        "eps_m_final_median": conv["eps_m_final"]["median"],
+        "epsilon_median": summary["force_closure"]["epsilon"]["median"],
+        "force_closure_rate": summary["force_closure"]["rate"],
+        "lift_rate": summary["lift"]["rate"],
+        "orientation_final_median": conv["orientation_final"]["median"],
+        "note": "the trial gives the law no shape operators: every trial fails"
+        if unsupported
+        else "",
+    }
+
+
+def _cell(value, spec: str) -> str:
+    return "–" if value is None else format(value, spec)
+
+
+def markdown(rows: list[dict], trials: int, seed: int) -> str:
+    seeds = f"seeds {seed * SEED_STRIDE}..{seed * SEED_STRIDE + trials - 1}"
+    lines = [
+        f"Laws compared on the same {trials} trials per experiment ({seeds}); ε_f, ε_m: median "
+        "final true residuals of the converged trials; ε: median Ferrari-Canny quality of the "
+        "converged grasps; FC and lift: share of converged trials in force closure / holding the "
+        "object in the lift test. Made by `python -m experiments.compare`.",
+        "",
+        "| experiment | law | converged | outcomes | median ticks | ε_f | ε_m | ε | FC | lift |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        outcomes = ", ".join(f"{k} {v}" for k, v in r["outcomes"].items())
+        lines.append(
+            f"| {r['experiment']} | {r['label']} | {r['converged']}/{r['trials']} | {outcomes} "
+            f"| {_cell(r['median_ticks'], '.0f')} | {_cell(r['eps_f_final_median'], '.2g')} "
+            f"| {_cell(r['eps_m_final_median'], '.2g')} | {_cell(r['epsilon_median'], '.3f')} "
+            f"| {_cell(r['force_closure_rate'], '.0%')} | {_cell(r['lift_rate'], '.0%')} |"
+        )
+    notes = sorted({(r["label"], r["note"]) for r in rows if r["note"]})
+    if notes:
+        lines.append("")
+        lines.extend(f"Note: {label}: {note}." for label, note in notes)
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    rows = []
+    try:
+        for name, (obj, contacts) in EXPERIMENTS.items():
+            for law in LAWS_COMPARED:
+                config = TrialConfig(
+                    object=obj, contacts=contacts, law=law, max_ticks=args.max_ticks
+                )
+                label = name if law == DEFAULT_LAW else f"{name}_{law}"
+                summary = run_batch(
+                    Experiment(label, config, args.trials, args.seed),
+                    args.out / name / law,
+                    workers=args.workers,
+                    resume=args.resume,
+                    quiet=args.quiet,
+                )
+                rows.append(row(name, law, summary))
+        table = markdown(rows, args.trials, args.seed)
+        (args.out / "compare.md").write_text(table)
+        (args.out / "compare.json").write_text(json.dumps(rows, indent=1) + "\n")
+    except BatchError as error:
+        parser.error(str(error))
+    except OSError as error:
+        parser.error(f"cannot write in --out {args.out}: {error.strerror or error}")
+    except KeyboardInterrupt:
+        print(
+            "\ninterrupted: finished trials are kept; continue with the same command and --resume",
+            file=sys.stderr,
+        )
+        return 130
+    print(table, end="")
+    print(f"written: {args.out / 'compare.md'}, {args.out / 'compare.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""The experiments' figures (headless, matplotlib's Agg backend), to hold beside the paper's:
+
+- ``orientation.png``: hand orientation before (a) and after (b) grasp synthesis, counts of trials
+  per bin over [0, π/2] (Figs. 4 and 6); in (b) the converged trials are stacked under the others
+  (the paper's operator-stopped trials are our palm collisions).
+- ``residuals.png``: mean true ε_f (a) and ε_m (b) against controller step over the converged
+  trials (Figs. 5, 7 and 8: the paper averages the trials of the main peak). A trial's history is
+  held at its final value once it has converged, up to the longest converged trial, and over
+  ticks without a true grasp (a true contact flickering) at its previous value.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.ticker import MaxNLocator
+
+TITLES = {
+    "towel_roll": "towel roll",
+    "squirt_bottle": "squirt bottle",
+    "detergent_bottle": "detergent bottle",
+}
+
+
+def _title(summary: dict) -> str:
+    name = TITLES.get(summary["object"], summary["object"])
+    return f"{name}, {summary['contacts']} contacts, {summary['law']}"
+
+
+def orientation_figure(summary: dict, path: Path) -> Path:
+    """Orientation histograms before and after, from ``summary['orientation']``."""
+    orientation = summary["orientation"]
+    edges = np.asarray(orientation["bin_edges"])
+    centres, widths = (edges[:-1] + edges[1:]) / 2, np.diff(edges) * 0.9
+    converged = np.asarray(orientation["final_converged"])
+    others = np.asarray(orientation["final"]) - converged
+    figure, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharey=True)
+    axes[0].bar(centres, orientation["initial"], widths, color="tab:grey")
+    axes[0].set_title("(a) before")
+    axes[1].bar(centres, converged, widths, color="tab:blue", label="converged")
+    axes[1].bar(centres, others, widths, bottom=converged, color="tab:orange", label="stopped")
+    axes[1].set_title("(b) after")
+    axes[1].legend(loc="upper left", frameon=False)
+    for axis in axes:
+        axis.set_xlim(edges[0], edges[-1])
+        axis.set_xlabel("orientation (rad)")
+    axes[0].set_ylabel("trials")
+    axes[0].yaxis.set_major_locator(MaxNLocator(integer=True))
+    figure.suptitle(f"{_title(summary)}: {summary['trials']} trials")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def residuals_figure(summary: dict, records: list[dict], path: Path) -> Path:
+    """Mean true ε_f and ε_m against controller step over the converged trials."""
+    from experiments.batch import mean_residuals
+
+    means = mean_residuals(records)
+    figure, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for axis, key, label in zip(
+        axes, ("eps_f", "eps_m"), ("(a) force residual ε_f", "(b) moment residual ε_m"), strict=True
+    ):
+        values = means[key]
+        if values.size:
+            axis.plot(np.arange(1, values.size + 1), values, color="tab:blue")
+        else:
+            axis.text(0.5, 0.5, "no converged trials", ha="center", transform=axis.transAxes)
+        axis.set_title(label)
+        axis.set_xlabel("controller step")
+        axis.set_ylim(bottom=0)
+    axes[0].set_ylabel("mean over converged trials")
+    figure.suptitle(f"{_title(summary)}: {means['trials']} converged trials (true residuals)")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def write_figures(summary: dict, records: list[dict], out: Path) -> list[Path]:
+    """Both figures into ``out``."""
+    out = Path(out)
+    return [
+        orientation_figure(summary, out / "orientation.png"),
+        residuals_figure(summary, records, out / "residuals.png"),
+    ]

@@ -1,0 +1,51 @@
+"""Experiments 1 and 2 of the paper (Sec. VII A-B): grasp synthesis on the upright towel roll.
+
+    python -m experiments.towel_roll --contacts 2          # 58 trials, Figs. 4 and 5
+    python -m experiments.towel_roll --contacts 3          # 40 trials, Fig. 6
+
+Writes OUT/trials.jsonl, OUT/summary.json and the figures OUT/orientation.png and
+OUT/residuals.png (OUT defaults to out/towel_roll_2 or out/towel_roll_3); see experiments.batch.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from experiments.batch import Experiment, add_batch_arguments, config_from_args, run_cli
+from experiments.batch import experiment_name as name_of
+from experiments.cli import OneLineParser
+
+#: The paper ran 58 two-contact trials (Fig. 4); it does not give the count for three contacts
+#: (Fig. 6), so we run 40.
+DEFAULT_TRIALS = {2: 58, 3: 40}
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(
+        prog="python -m experiments.towel_roll",
+        description="Grasp synthesis on the upright towel roll (Platt, Grupen & Fagg, Sec. VII, "
+        "Experiments 1 and 2): many random starts, orientation histograms before and after, "
+        "mean residuals against controller step, force-closure and lift rates.",
+    )
+    parser.add_argument(
+        "--contacts",
+        type=int,
+        choices=(2, 3),
+        default=2,
+        help="2: F1+F2 as one virtual finger against F3 (Exp. 1, Figs. 4-5); "
+        "3: tripod (Exp. 2, Fig. 6). Default 2",
+    )
+    add_batch_arguments(parser, "number of trials (default 58 for 2 contacts, 40 for 3)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    config = config_from_args(args, "towel_roll", args.contacts)
+    trials = args.trials or DEFAULT_TRIALS[args.contacts]
+    return run_cli(parser, args, Experiment(name_of(config), config, trials, args.seed))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
