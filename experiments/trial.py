@@ -107,7 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     record = run_trial(config, args.seed)
     print(
-        f"{record.object} contacts={record.contacts} law={record.law} seed={record.seed}: "
+        f"{record.object} contacts={record.contacts} law={record.law}"
+        f"{' (oracle curvature)' if record.oracle_curvature else ''} seed={record.seed}: "
         f"{record.outcome}{f' ({record.reason})' if record.reason else ''}"
         f" after {record.ticks} ticks"
     )

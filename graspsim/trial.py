@@ -43,13 +43,13 @@ from controllers import (
     is_parallel_opposition,
     virtual_contacts,
 )
-from controllers.switching_law import BETA as SWITCHING_BETA
 from graspsim.contact_sensing import ContactSensor, SensedContacts
 from graspsim.ground_truth import collisions, object_axis, true_contacts
 from graspsim.hybrid_qp import LIMIT_MARGIN, N_ARM, HybridQP, QPWeights
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cell_noise import LoadCellNoise
 from graspsim.model_files import object_spec
+from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.orientation import hand_orientation
 from graspsim.posing import arm_configuration_for_palm
 from graspsim.pregrasp import sample_pregrasp
@@ -70,6 +70,8 @@ OUTCOMES = (
 FINGER_GROUPS = {2: ((0, 1), (2,)), 3: ((0,), (1,), (2,))}
 SPREAD_VAR = N_ARM
 INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
+#: Laws that need the object's curvature and get it from its analytic model (oracle curvature).
+ORACLE_CURVATURE_LAWS = frozenset({"null_space"})
 #: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
 HAND_VELOCITY_LIMIT = 1.5
@@ -171,6 +173,7 @@ class TrialRecord:
     reason: str = ""
     epsilon: float | None = None
     lift: dict | None = None
+    oracle_curvature: bool = False
     history: dict[str, list[float]] = field(default_factory=dict)
     trace: list[dict] = field(default_factory=list, repr=False)
 
@@ -202,17 +205,24 @@ class _Grasp:
 
 
 def _grasp(
-    positions: np.ndarray, normals: np.ndarray, active: np.ndarray, contacts: int, scale: float
+    positions: np.ndarray,
+    normals: np.ndarray,
+    active: np.ndarray,
+    contacts: int,
+    scale: float,
+    shape_operators: np.ndarray | None = None,
 ) -> _Grasp | None:
     """Group the active fingers into the virtual fingers of ``contacts``; None if one is empty
-    or its members' normals cancel."""
+    or its members' normals cancel. Positions are divided by ``scale``, so shape operators
+    (dn = S dr) are multiplied by it."""
     members = [[i for i in group if active[i]] for group in FINGER_GROUPS[contacts]]
     if any(not group for group in members):
         return None
     fingers = [i for group in members for i in group]
     bounds = np.cumsum([0, *map(len, members)])
     groups = [list(range(lo, hi)) for lo, hi in itertools.pairwise(bounds)]
-    physical = Contacts(positions[fingers] / scale, normals[fingers])
+    operators = None if shape_operators is None else shape_operators[fingers] * scale
+    physical = Contacts(positions[fingers] / scale, normals[fingers], operators)
     try:
         virtual = virtual_contacts(physical, groups)
     except ValueError:
@@ -307,6 +317,13 @@ class _Trial:
         self.trace: list[dict] = []
         self._ray_geom = np.zeros(1, dtype=np.int32)
         self.contact_memory = _ContactMemory(len(FINGERS), config.memory_ticks)
+        # Eq. 7 needs curvature; DESIGN.md allows the object's analytic one, labelled as such.
+        self.oracle_curvature = config.law in ORACLE_CURVATURE_LAWS
+        # The switching law's β (eq. 18) defaults to the convergence tolerance on |f|: with
+        # sensed normals |f| rarely falls below the library's kinematic default of 1e-3.
+        self.law_params = dict(config.law_params)
+        if config.law == "switching":
+            self.law_params.setdefault("beta", config.f_tolerance)
         self.reason = ""
 
     # -- phases ---------------------------------------------------------------------------------
@@ -412,7 +429,14 @@ class _Trial:
         converged_for = lost_for = at_limit_for = 0
         for tick in range(1, cfg.max_ticks + 1):
             sensed = self.sensor.read(self.data)
-            grasp = _grasp(sensed.positions, sensed.normals, sensed.active, cfg.contacts, size)
+            operators = (
+                oracle_shape_operators(self.scene, sensed.positions, sensed.normals)
+                if self.oracle_curvature
+                else None
+            )
+            grasp = _grasp(
+                sensed.positions, sensed.normals, sensed.active, cfg.contacts, size, operators
+            )
             if grasp is None:
                 lost_for += 1
                 if lost_for > cfg.lost_ticks:
@@ -424,7 +448,7 @@ class _Trial:
             mode = "no contact"
             if grasp is not None:
                 mode = self._mode(grasp.virtual, eps_f_now)
-                speed = cfg.speed_gain * law(grasp.virtual, **cfg.law_params)
+                speed = cfg.speed_gain * law(grasp.virtual, **self.law_params)
                 # One factor for all contacts keeps the law's direction in contact space.
                 fastest = float(np.max(np.linalg.norm(speed, axis=1)))
                 speed *= min(1.0, cfg.speed_cap / max(fastest, 1e-12))
@@ -458,11 +482,11 @@ class _Trial:
     def _mode(self, virtual: Contacts, eps_f_now: float) -> str:
         """What the law is doing: escaping parallel opposition (eq. 5), or for the switching law
         whether the moment term is on (eq. 18, |f| <= β), else the law's own name."""
-        params = self.config.law_params
+        params = self.law_params
         if params.get("escape", True) and is_parallel_opposition(virtual):
             return "escape (eq. 5)"
         if self.config.law == "switching":
-            beta = params.get("beta", SWITCHING_BETA)
+            beta = params["beta"]
             return "switching: force + moment" if 2 * eps_f_now <= beta**2 else "switching: force"
         return self.config.law
 
@@ -741,6 +765,7 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
         reason=reason or trial.reason,
         epsilon=epsilon,
         lift=lift,
+        oracle_curvature=trial.oracle_curvature,
         history=history,
         trace=trial.trace,
     )
