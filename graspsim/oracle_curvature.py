@@ -48,6 +48,9 @@ def _revolution_operator(p: np.ndarray, radius: float, half: float, rim: float) 
         return np.zeros((3, 3))
     radial = np.array([p[0] / r, p[1] / r, 0.0])
     around = np.array([-radial[1], radial[0], 0.0])
+    if rim <= 0.0:  # a sharp-edged cylinder: the side or an end, whichever is nearer
+        on_side = abs(p[2]) - half < r - radius
+        return np.outer(around, around) / radius if on_side else np.zeros((3, 3))
     if abs(p[2]) <= half - rim:  # the side
         return np.outer(around, around) / radius
     if r <= radius - rim:  # a flat end

@@ -43,6 +43,7 @@ def _project(scene, point):
         ("towel_roll", (0.046, 0.0, 0.097)),  # rounded rim
         ("squirt_bottle", (0.0, 0.035, -0.05)),  # cylindrical body
         ("squirt_bottle", (0.025, 0.0, 0.055)),  # ellipsoidal shoulder
+        ("squirt_bottle", (0.0, 0.005, 0.11)),  # flat top of the cap (sharp-edged cylinder)
         ("detergent_bottle", (0.0, 0.04, -0.05)),  # flat face
         ("detergent_bottle", (0.068, 0.034, -0.05)),  # rounded corner
     ],
