@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from controllers import LAWS
-from experiments.cli import OneLineParser, non_negative_int, positive_int
+from experiments.cli import OneLineParser, add_max_ticks_argument, non_negative_int, positive_int
 from graspsim.trial import OUTCOMES, TrialConfig, run_trial
 
 SEED_STRIDE = 100_000
@@ -652,12 +652,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
     parser.add_argument(
         "--quiet", action="store_true", help="no progress bar (the final summary is still printed)"
     )
-    parser.add_argument(
-        "--max-ticks",
-        type=positive_int,
-        default=TrialConfig.max_ticks,
-        help=f"advanced: a trial's timeout in controller ticks (default {TrialConfig.max_ticks})",
-    )
+    add_max_ticks_argument(parser)
 
 
 def _fmt(value, spec: str = ".2g") -> str:

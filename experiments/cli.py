@@ -7,6 +7,7 @@ import sys
 from typing import NoReturn
 
 from graspsim.model_files import OBJECTS
+from graspsim.trial import TrialConfig
 
 #: Short names accepted on the command line.
 OBJECT_ALIASES = {"squirt": "squirt_bottle", "detergent": "detergent_bottle", "towel": "towel_roll"}
@@ -58,3 +59,13 @@ def positive_float(value: str) -> float:
     if not (number > 0 and number < float("inf")):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
     return number
+
+
+def add_max_ticks_argument(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--max-ticks`` flag: a trial's timeout in controller ticks."""
+    parser.add_argument(
+        "--max-ticks",
+        type=positive_int,
+        default=TrialConfig.max_ticks,
+        help=f"a trial's timeout in controller ticks (default {TrialConfig.max_ticks})",
+    )

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from experiments.batch import DEFAULT_LAW, SEED_STRIDE, BatchError, Experiment, run_batch
-from experiments.cli import OneLineParser, non_negative_int, positive_int
+from experiments.cli import OneLineParser, add_max_ticks_argument, non_negative_int, positive_int
 from graspsim.trial import TrialConfig
 
 LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")
@@ -61,12 +61,7 @@ def build_parser() -> OneLineParser:
     parser.add_argument(
         "--resume", action="store_true", help="continue an interrupted comparison in OUT"
     )
-    parser.add_argument(
-        "--max-ticks",
-        type=positive_int,
-        default=TrialConfig.max_ticks,
-        help=f"advanced: a trial's timeout in controller ticks (default {TrialConfig.max_ticks})",
-    )
+    add_max_ticks_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser
 

@@ -19,10 +19,10 @@ import numpy as np
 from controllers import LAWS
 from experiments.cli import (
     OneLineParser,
+    add_max_ticks_argument,
     non_negative_int,
     object_name,
     positive_float,
-    positive_int,
 )
 from graspsim.trial import TrialConfig, run_trial
 
@@ -52,9 +52,7 @@ def build_parser() -> OneLineParser:
         help="grasp control law (default approx_null_space, eq. 25, the paper's experiments)",
     )
     parser.add_argument("--seed", type=non_negative_int, default=0, help="trial seed (default 0)")
-    parser.add_argument(
-        "--max-ticks", type=positive_int, default=3000, help="timeout in controller ticks"
-    )
+    add_max_ticks_argument(parser)
     parser.add_argument(
         "--rate", type=positive_float, default=50.0, help="controller rate in Hz (default 50)"
     )
