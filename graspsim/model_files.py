@@ -1,6 +1,8 @@
 """Where the MJCF files live and which objects exist.
 
-The robot file ``models/wam_bhand.xml`` is the single source of the robot's kinematics: MuJoCo
+The MJCF files live in the repository's ``models/`` folder, next to the packages (graspsim is
+installed editable, ``pip install -e .``). The robot file ``models/wam_bhand.xml`` is the single
+source of the robot's kinematics: MuJoCo
 simulates it and Pinocchio builds the controller's kinematic model from the same file.
 """
 
