@@ -2,8 +2,8 @@
 
 The MJCF files live in the repository's ``models/`` folder, next to the packages (graspsim is
 installed editable, ``pip install -e .``). The robot file ``models/wam_bhand.xml`` is the single
-source of the robot's kinematics: MuJoCo
-simulates it and Pinocchio builds the controller's kinematic model from the same file.
+source of the robot's kinematics: MuJoCo simulates it and Pinocchio builds the controller's
+kinematic model from the same file.
 """
 
 from __future__ import annotations
