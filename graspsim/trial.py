@@ -105,6 +105,10 @@ LIFT_MAX_SLIP_M = 0.01
 LIFT_MAX_SLIP_RAD = np.radians(10.0)
 #: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
 FREE_FINGER_CLOSING = 0.25
+#: A virtual finger's member without contact opens towards this inner angle (rad) at this gain
+#: (1/s), so that its links stay off the object while its partner holds the contact.
+FREE_MEMBER_INNER = 0.05
+FREE_MEMBER_GAIN = 2.0
 
 
 @dataclass(frozen=True)
@@ -549,13 +553,19 @@ class _Trial:
         if carry is not None:
             targets += carry
         # Close, by joint, the fingers of a virtual finger that has no contact left to track;
-        # a finger whose partner holds the contact stays where it is.
-        joint_targets = {
-            INNER_VARS[i]: FREE_FINGER_CLOSING * cfg.closing_speed
-            for group in FINGER_GROUPS[cfg.contacts]
-            if all(memory.age[j] > cfg.memory_ticks for j in group)
-            for i in group
-        }
+        # a finger whose partner holds the contact opens, to keep its links off the object.
+        joint_targets = {}
+        for group in FINGER_GROUPS[cfg.contacts]:
+            free = [i for i in group if memory.age[i] > cfg.memory_ticks]
+            speed = FREE_FINGER_CLOSING * cfg.closing_speed
+            for i in free:
+                if len(free) == len(group):
+                    joint_targets[INNER_VARS[i]] = speed
+                else:
+                    inner = self.q_target[INNER_VARS[i]]
+                    joint_targets[INNER_VARS[i]] = float(
+                        np.clip(FREE_MEMBER_GAIN * (FREE_MEMBER_INNER - inner), -speed, speed)
+                    )
         # Arm joints inside the avoidance zone of a limit are asked to move away from it.
         arm = self.q_target[:N_ARM]
         push = np.maximum(0.0, LIMIT_ZONE - (arm - self._ctrl_low[:N_ARM])) - np.maximum(
