@@ -205,8 +205,8 @@ def _true_normal_forces(record):
 
 
 def test_normal_force_stays_near_setpoint_while_sliding(converging_record, three_contact_record):
-    """Setpoint 1 N. Measured share of sliding ticks within ±50 %: 93 % (2 contacts, seed 17)
-    and 92 % (3 contacts, seed 16); the issue's "stays within" does not hold on every tick."""
+    """Setpoint 1 N. Measured share of sliding ticks within ±50 %: 92 % (2 contacts, seed 17)
+    and 90 % (3 contacts, seed 16); the issue's "stays within" does not hold on every tick."""
     for record, share in ((converging_record[1], 0.9), (three_contact_record, 0.75)):
         forces = _true_normal_forces(record)
         assert len(forces) > 200
@@ -216,7 +216,7 @@ def test_normal_force_stays_near_setpoint_while_sliding(converging_record, three
 
 def test_true_tangential_displacement_follows_the_command(converging_record, three_contact_record):
     """Median over sliding ticks: magnitude within 20 %, direction within 15°. Measured: ratio
-    0.94 / 0.92, direction 5.9° / 3.9° (2 / 3 contacts); per tick only 59 % / 71 % of the ticks
+    0.95 / 0.92, direction 5.2° / 3.9° (2 / 3 contacts); per tick only 60 % / 69 % of the ticks
     meet both bounds (stick-slip of the pads)."""
     for record in (converging_record[1], three_contact_record):
         ratios, angles = [], []
