@@ -25,7 +25,6 @@ Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positio
 
 from __future__ import annotations
 
-import itertools
 import time
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
@@ -38,12 +37,11 @@ from controllers import (
     Contacts,
     cross,
     distribute_velocities,
-    eps_f,
-    eps_m,
     is_parallel_opposition,
-    virtual_contacts,
 )
+from graspsim.contact_memory import ContactMemory
 from graspsim.contact_sensing import ContactSensor, SensedContacts
+from graspsim.grasp_contacts import FINGER_GROUPS, grasp_contacts
 from graspsim.ground_truth import collisions, object_axis, true_contacts
 from graspsim.hybrid_qp import LIMIT_MARGIN, N_ARM, HybridQP, QPWeights
 from graspsim.kinematics import RobotKinematics
@@ -66,8 +64,6 @@ OUTCOMES = (
     "timeout",
     "unstable",
 )
-#: Virtual fingers: for 2 contacts F1 and F2 act together against F3 (paper, Experiment 1).
-FINGER_GROUPS = {2: ((0, 1), (2,)), 3: ((0,), (1,), (2,))}
 SPREAD_VAR = N_ARM
 INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
 #: Laws that need the object's curvature and get it from its analytic model (oracle curvature).
@@ -89,11 +85,6 @@ CLOSING_ATTEMPTS = 10
 #: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
 #: turned 30° towards the tip's end (+z), away from the distal link.
 PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
-#: Curvature estimate: the motion (m, RMS over the memory) below which a direction counts as
-#: unexplored, the largest curvature believed (1/m), and the per-tick forgetting factor.
-CURVATURE_MIN_STEP = 3e-4
-CURVATURE_MAX = 100.0
-CURVATURE_FORGETTING = 0.95
 #: Lift test (issue 5): squeeze force per fingertip (N) and its settling time, lift height and
 #: speed, hold time, and the largest slip relative to the palm that still counts as held.
 LIFT_SQUEEZE_FORCE = 6.0
@@ -192,88 +183,6 @@ def _scene_for(object_name: str) -> Scene:
     return build_scene(SceneConfig(object=object_name))
 
 
-@dataclass(frozen=True)
-class _Grasp:
-    """The contacts a law acts on this tick: the active physical fingers (positions in units of
-    the grasp size), their virtual fingers (controllers.virtual_contacts), and the bookkeeping
-    that maps virtual-finger velocities back to the physical fingers."""
-
-    physical: Contacts
-    virtual: Contacts
-    groups: list[list[int]]
-    fingers: list[int]
-
-    def residuals(self) -> tuple[float, float]:
-        """ε_f, ε_m of the virtual contacts (eqs. 1-2), moments about their centroid."""
-        return float(eps_f(self.virtual)), float(eps_m(self.virtual))
-
-
-def _grasp(
-    positions: np.ndarray,
-    normals: np.ndarray,
-    active: np.ndarray,
-    contacts: int,
-    scale: float,
-    shape_operators: np.ndarray | None = None,
-) -> _Grasp | None:
-    """Group the active fingers into the virtual fingers of ``contacts``; None if one is empty
-    or its members' normals cancel. Positions are divided by ``scale``, so shape operators
-    (dn = S dr) are multiplied by it."""
-    members = [[i for i in group if active[i]] for group in FINGER_GROUPS[contacts]]
-    if any(not group for group in members):
-        return None
-    fingers = [i for group in members for i in group]
-    bounds = np.cumsum([0, *map(len, members)])
-    groups = [list(range(lo, hi)) for lo, hi in itertools.pairwise(bounds)]
-    operators = None if shape_operators is None else shape_operators[fingers] * scale
-    physical = Contacts(positions[fingers] / scale, normals[fingers], operators)
-    try:
-        virtual = virtual_contacts(physical, groups)
-    except ValueError:
-        return None
-    return _Grasp(physical, virtual, groups, fingers)
-
-
-class _ContactMemory:
-    """Each finger's last sensed contact point and normal, ticks since it was sensed, and an
-    estimate of the object's shape operator there from successive sensed contacts: the
-    exponentially weighted least-squares S with Δn ≈ S Δr (DESIGN.md's dn = S dr; the paper's
-    "sensing multiple contact normals")."""
-
-    def __init__(self, fingers: int, lost_ticks: int) -> None:
-        self.positions = np.zeros((fingers, 3))
-        self.normals = np.zeros((fingers, 3))
-        self.age = np.full(fingers, lost_ticks + 1)
-        self._step_moments = np.zeros((fingers, 3, 3))  # Σ w Δr Δrᵀ
-        self._turn_moments = np.zeros((fingers, 3, 3))  # Σ w Δn Δrᵀ
-
-    def update(self, sensed: SensedContacts) -> None:
-        active = sensed.active
-        moved = active & (self.age == 0)
-        if moved.any():
-            step = (sensed.positions - self.positions)[moved]
-            turn = (sensed.normals - self.normals)[moved]
-            self._step_moments[moved] = CURVATURE_FORGETTING * self._step_moments[moved] + (
-                step[:, :, None] * step[:, None, :]
-            )
-            self._turn_moments[moved] = CURVATURE_FORGETTING * self._turn_moments[moved] + (
-                turn[:, :, None] * step[:, None, :]
-            )
-        self.positions[active] = sensed.positions[active]
-        self.normals[active] = sensed.normals[active]
-        self.age = np.where(active, 0, self.age + 1)
-
-    def curvature_along(self, fingers: np.ndarray, directions: np.ndarray) -> np.ndarray:
-        """Normal curvature κ = d̂ᵀ S d̂ ≥ 0 of the object along each direction (1/m); 0 where
-        the recent steps do not span that direction."""
-        d = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-12)
-        spanned = np.einsum("ki,kij,kj->k", d, self._step_moments[fingers], d)
-        turned = np.einsum("ki,kij,kj->k", d, self._turn_moments[fingers], d)
-        # For a step along d, Δn·d = κ |Δr|: the ratio of the two moments along d.
-        kappa = np.where(spanned > CURVATURE_MIN_STEP**2, turned / np.maximum(spanned, 1e-18), 0)
-        return np.clip(kappa, 0.0, CURVATURE_MAX)
-
-
 class _Trial:
     """The state of one running trial; :func:`run_trial` is its only user."""
 
@@ -320,7 +229,7 @@ class _Trial:
         }
         self.trace: list[dict] = []
         self._ray_geom = np.zeros(1, dtype=np.int32)
-        self.contact_memory = _ContactMemory(len(FINGERS), config.memory_ticks)
+        self.contact_memory = ContactMemory(len(FINGERS), config.memory_ticks)
         # Eq. 7 needs curvature; DESIGN.md allows the object's analytic one, labelled as such.
         self.oracle_curvature = config.law in ORACLE_CURVATURE_LAWS
         # The switching law's β (eq. 18) defaults to the convergence tolerance on |f|: with
@@ -416,7 +325,10 @@ class _Trial:
                 self.reason = ", ".join(hits.culprits)
                 return "palm_collision" if hits.palm_object else "table_collision"
         sensed = self.sensor.read(self.data)
-        if _grasp(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0) is None:
+        if (
+            grasp_contacts(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0)
+            is None
+        ):
             return "contact_lost"
         return ""
 
@@ -425,7 +337,7 @@ class _Trial:
         cfg = self.config
         law = LAWS[cfg.law]
         sensed = self.sensor.read(self.data)
-        start = _grasp(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0)
+        start = grasp_contacts(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0)
         if start is None:
             return "contact_lost", 0, float("nan")
         pos0 = start.virtual.positions
@@ -438,7 +350,7 @@ class _Trial:
                 if self.oracle_curvature
                 else None
             )
-            grasp = _grasp(
+            grasp = grasp_contacts(
                 sensed.positions, sensed.normals, sensed.active, cfg.contacts, size, operators
             )
             if grasp is None:
@@ -650,7 +562,9 @@ class _Trial:
         mode: str,
     ) -> None:
         truth = true_contacts(self.scene)
-        grasp = _grasp(truth.positions, truth.normals, truth.touching, self.config.contacts, size)
+        grasp = grasp_contacts(
+            truth.positions, truth.normals, truth.touching, self.config.contacts, size
+        )
         true_f, true_m = grasp.residuals() if grasp else (np.nan, np.nan)
         self.history["eps_f_sensed"].append(float(eps_f))
         self.history["eps_m_sensed"].append(float(eps_m))
@@ -705,10 +619,10 @@ class _Trial:
         """Hand orientation now, from the true contacts (sensed if the truth lacks a finger)."""
         truth = true_contacts(self.scene)
         contacts = self.config.contacts
-        grasp = _grasp(truth.positions, truth.normals, truth.touching, contacts, 1.0)
+        grasp = grasp_contacts(truth.positions, truth.normals, truth.touching, contacts, 1.0)
         if grasp is None:
             sensed = self.sensor.read(self.data)
-            grasp = _grasp(sensed.positions, sensed.normals, sensed.active, contacts, 1.0)
+            grasp = grasp_contacts(sensed.positions, sensed.normals, sensed.active, contacts, 1.0)
         if grasp is None:
             return float("nan")
         return hand_orientation(grasp.virtual.positions, object_axis(self.scene))

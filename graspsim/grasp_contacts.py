@@ -1,0 +1,55 @@
+"""The contacts a control law acts on: active fingertips grouped into (virtual) fingers."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers import Contacts, eps_f, eps_m, virtual_contacts
+
+#: Virtual fingers: for 2 contacts F1 and F2 act together against F3 (paper, Experiment 1).
+FINGER_GROUPS = {2: ((0, 1), (2,)), 3: ((0,), (1,), (2,))}
+
+
+@dataclass(frozen=True)
+class GraspContacts:
+    """The contacts a law acts on this tick: the active physical fingers (positions in units of
+    the grasp size), their virtual fingers (controllers.virtual_contacts), and the bookkeeping
+    that maps virtual-finger velocities back to the physical fingers."""
+
+    physical: Contacts
+    virtual: Contacts
+    groups: list[list[int]]
+    fingers: list[int]
+
+    def residuals(self) -> tuple[float, float]:
+        """ε_f, ε_m of the virtual contacts (eqs. 1-2), moments about their centroid."""
+        return float(eps_f(self.virtual)), float(eps_m(self.virtual))
+
+
+def grasp_contacts(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    active: np.ndarray,
+    contacts: int,
+    scale: float,
+    shape_operators: np.ndarray | None = None,
+) -> GraspContacts | None:
+    """Group the active fingers into the virtual fingers of ``contacts``; None if one is empty
+    or its members' normals cancel. Positions are divided by ``scale``, so shape operators
+    (dn = S dr) are multiplied by it."""
+    members = [[i for i in group if active[i]] for group in FINGER_GROUPS[contacts]]
+    if any(not group for group in members):
+        return None
+    fingers = [i for group in members for i in group]
+    bounds = np.cumsum([0, *map(len, members)])
+    groups = [list(range(lo, hi)) for lo, hi in itertools.pairwise(bounds)]
+    operators = None if shape_operators is None else shape_operators[fingers] * scale
+    physical = Contacts(positions[fingers] / scale, normals[fingers], operators)
+    try:
+        virtual = virtual_contacts(physical, groups)
+    except ValueError:
+        return None
+    return GraspContacts(physical, virtual, groups, fingers)
