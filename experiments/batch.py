@@ -50,7 +50,7 @@ import numpy as np
 
 from controllers import LAWS
 from experiments.cli import OneLineParser, add_max_ticks_argument, non_negative_int, positive_int
-from graspsim.trial import OUTCOMES, TrialConfig, run_trial
+from graspsim.trial import OUTCOMES, TrialConfig, TrialRecord, run_trial
 
 SEED_STRIDE = 100_000
 HISTOGRAM_BINS = 10
@@ -96,6 +96,8 @@ def experiment_name(config: TrialConfig) -> str:
         name += f"_{config.law}"
     if not config.hold_object:
         name += "_free"
+    if not config.avoidance:
+        name += "_no_avoidance"
     return name
 
 
@@ -116,28 +118,9 @@ def _finite(value):
 
 
 def failure_record(config: TrialConfig, seed: int, reason: str, wall_s: float = 0.0) -> dict:
-    """The record of a trial that did not produce one (it raised, or its process died)."""
-    return {
-        "seed": seed,
-        "object": config.object,
-        "contacts": config.contacts,
-        "law": config.law,
-        "outcome": "unstable",
-        "ticks": 0,
-        "orientation_initial": None,
-        "orientation_final": None,
-        "eps_f_final": None,
-        "eps_m_final": None,
-        "eps_f_sensed_final": None,
-        "eps_m_sensed_final": None,
-        "grasp_size": None,
-        "final_contacts": [],
-        "wall_s": wall_s,
-        "reason": reason,
-        "history": {},
-        "epsilon": None,
-        "lift": None,
-    }
+    """The record of a trial that did not produce one (it raised, or its process died): the
+    schema of :class:`graspsim.trial.TrialRecord`, outcome ``unstable``, ``reason`` saying why."""
+    return _finite(TrialRecord.failed(config, seed, reason, wall_s).to_json(with_history=True))
 
 
 def run_one(config: TrialConfig, seed: int, trace: str | None = None) -> dict:
@@ -650,6 +633,12 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
         help="the object stands free on the table during synthesis instead of being held",
     )
     parser.add_argument(
+        "--no-avoidance",
+        action="store_true",
+        help="the paper's procedure: no collision avoidance in the hybrid layer (a palm or "
+        "finger-link contact still stops the trial); default: avoidance on",
+    )
+    parser.add_argument(
         "--quiet", action="store_true", help="no progress bar (the final summary is still printed)"
     )
     add_max_ticks_argument(parser)
@@ -728,6 +717,7 @@ def config_from_args(args: argparse.Namespace, object_name: str, contacts: int) 
         law=args.law,
         max_ticks=args.max_ticks,
         hold_object=not args.free_object,
+        avoidance=not args.no_avoidance,
     )
 
 
@@ -740,6 +730,10 @@ REGRESSION_EXPERIMENTS = {
     "towel_roll_3": TrialConfig(object="towel_roll", contacts=3),
     "squirt_bottle": TrialConfig(object="squirt_bottle", contacts=2),
     "detergent_bottle": TrialConfig(object="detergent_bottle", contacts=2),
+    "towel_roll_2_no_avoidance": TrialConfig(object="towel_roll", contacts=2, avoidance=False),
+    "towel_roll_3_no_avoidance": TrialConfig(object="towel_roll", contacts=3, avoidance=False),
+    "squirt_bottle_no_avoidance": TrialConfig(object="squirt_bottle", avoidance=False),
+    "detergent_bottle_no_avoidance": TrialConfig(object="detergent_bottle", avoidance=False),
 }
 
 

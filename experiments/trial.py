@@ -68,6 +68,11 @@ def build_parser() -> OneLineParser:
         action="store_true",
         help="the object stands free during synthesis instead of being held in place",
     )
+    parser.add_argument(
+        "--no-avoidance",
+        action="store_true",
+        help="the paper's procedure: no collision avoidance in the hybrid layer",
+    )
     parser.add_argument("--rerun", type=Path, help="write a rerun trace (.rrd) here")
     parser.add_argument("--out", type=Path, help="write the trial record (JSON) here")
     return parser
@@ -102,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         force_setpoint=args.force,
         noise=not args.no_noise,
         hold_object=not args.free_object,
+        avoidance=not args.no_avoidance,
     )
     record = run_trial(config, args.seed)
     print(

@@ -2,6 +2,11 @@
 
 Everything the per-tick path needs is resolved to integer addresses once, here, so that a control
 tick indexes arrays instead of looking names up.
+
+Index spaces (``docs/design.md``): the robot's joints in Pinocchio order (:data:`ARM_JOINTS` then
+:data:`HAND_JOINTS`, 15), and the actuated joints (one per actuator, 11), which are also the
+hybrid QP's variables. The hand's coupling (F2 spread = F1 spread, outer = inner / 3) is read
+from the MJCF's joint equalities, its one definition: ``q̇_robot = coupling @ q̇_actuated``.
 """
 
 from __future__ import annotations
@@ -25,13 +30,6 @@ HAND_JOINTS: tuple[str, ...] = (
 )
 ARM_ACTUATORS: tuple[str, ...] = tuple(f"wam_a{i}" for i in range(1, 8))
 HAND_ACTUATORS: tuple[str, ...] = ("bhand_spread", "bhand_f1", "bhand_f2", "bhand_f3")
-#: Joint couplings of the hand as (follower, leader, ratio): follower = ratio * leader.
-HAND_COUPLINGS: tuple[tuple[str, str, float], ...] = (
-    ("f2_spread", "f1_spread", 1.0),
-    ("f1_outer", "f1_inner", 1.0 / 3.0),
-    ("f2_outer", "f2_inner", 1.0 / 3.0),
-    ("f3_outer", "f3_inner", 1.0 / 3.0),
-)
 #: Robot geoms that are not fingertip pads: touching the object with one is a palm collision.
 FINGERTIP_PAD_SUFFIX = "_tip_pad"
 
@@ -52,6 +50,9 @@ class RobotIndex:
         robot_geoms: ids of every geom on the robot.
         robot_geom_mask, tip_geom_mask: ``(ngeom,)`` booleans of the same sets, for contact scans.
         palm_base_body: body id of the palm.
+        actuated_joints: ``(nu,)`` index, into the robot's 15 joints, of each actuator's joint.
+        coupling: ``(15, nu)`` map from actuated to all robot joint velocities (the MJCF's
+            joint equalities ``follower = ratio * leader``; a leader is an actuated joint).
     """
 
     arm_qpos: np.ndarray
@@ -71,6 +72,8 @@ class RobotIndex:
     robot_geom_mask: np.ndarray
     tip_geom_mask: np.ndarray
     palm_base_body: int
+    actuated_joints: np.ndarray
+    coupling: np.ndarray
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> RobotIndex:
@@ -114,7 +117,40 @@ class RobotIndex:
             robot_geom_mask=robot_mask,
             tip_geom_mask=tip_mask,
             palm_base_body=model.body("bhand_palm").id,
+            **_actuation(model, np.concatenate([arm_qpos, hand_qpos])),
         )
+
+    @property
+    def n_actuated(self) -> int:
+        """Number of actuated joints (the QP's variables)."""
+        return len(self.actuated_joints)
+
+    def actuated(self, *joints: str) -> np.ndarray:
+        """Indices, among the actuated joints, of the named joints."""
+        names = [ROBOT_JOINTS[j] for j in self.actuated_joints]
+        return np.array([names.index(j) for j in joints], dtype=int)
+
+
+ROBOT_JOINTS: tuple[str, ...] = (*ARM_JOINTS, *HAND_JOINTS)
+
+
+def _actuation(model: mujoco.MjModel, robot_qpos: np.ndarray) -> dict[str, np.ndarray]:
+    """The actuators' joints and the coupling matrix of the model's linear joint equalities."""
+    joint_of_qpos = {int(model.jnt_qposadr[j]): j for j in range(model.njnt)}
+    robot_joint = {joint_of_qpos[int(a)]: i for i, a in enumerate(robot_qpos)}
+    actuated = np.array([robot_joint[int(model.actuator_trnid[a, 0])] for a in range(model.nu)])
+    coupling = np.zeros((len(robot_qpos), model.nu))
+    coupling[actuated, np.arange(model.nu)] = 1.0
+    for eq in range(model.neq):
+        if model.eq_type[eq] != mujoco.mjtEq.mjEQ_JOINT:
+            continue
+        follower = robot_joint[int(model.eq_obj1id[eq])]
+        leader = robot_joint[int(model.eq_obj2id[eq])]
+        polycoef = model.eq_data[eq, :5]
+        if np.any(polycoef[[0, 2, 3, 4]] != 0.0):
+            raise ValueError(f"joint equality {model.equality(eq).name!r} is not a pure ratio")
+        coupling[follower] = polycoef[1] * coupling[leader]
+    return {"actuated_joints": actuated, "coupling": coupling}
 
 
 def _has_ancestor(model: mujoco.MjModel, body: int, ancestor: int) -> bool:

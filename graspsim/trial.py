@@ -35,7 +35,6 @@ import numpy as np
 from controllers import (
     LAWS,
     Contacts,
-    cross,
     distribute_velocities,
     is_parallel_opposition,
 )
@@ -43,7 +42,6 @@ from graspsim.contact_memory import ContactMemory
 from graspsim.contact_sensing import ContactSensor, SensedContacts
 from graspsim.grasp_contacts import FINGER_GROUPS, grasp_contacts
 from graspsim.ground_truth import collisions, object_axis, true_contacts
-from graspsim.hybrid_qp import LIMIT_MARGIN, N_ARM, HybridQP, QPWeights
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cell_noise import LoadCellNoise
 from graspsim.model_files import object_spec
@@ -51,7 +49,25 @@ from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.orientation import hand_orientation
 from graspsim.posing import arm_configuration_for_palm
 from graspsim.pregrasp import sample_pregrasp
-from graspsim.robot_index import FINGERS
+from graspsim.qp import Configuration, QPSolver
+from graspsim.qp.limits import (
+    CollisionAvoidanceLimit,
+    JointPositionLimit,
+    LockedJoints,
+    VelocityLimit,
+    collision_pairs,
+)
+from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
+from graspsim.qp.tasks import (
+    ContactTrackingTask,
+    DampingTask,
+    JointVelocityTask,
+    NormalAdmittanceTask,
+    PadRollingTask,
+    PostureTask,
+    admittance_speed,
+)
+from graspsim.robot_index import ARM_JOINTS, FINGERS
 from graspsim.scene import Scene, SceneConfig, build_scene
 from graspsim.validation import grasp_epsilon, pose_in_palm, relative_motion
 
@@ -61,11 +77,11 @@ OUTCOMES = (
     "table_collision",
     "contact_lost",
     "joint_limit",
+    "blocked",
     "timeout",
     "unstable",
 )
-SPREAD_VAR = N_ARM
-INNER_VARS = (N_ARM + 1, N_ARM + 2, N_ARM + 3)
+N_ARM = len(ARM_JOINTS)
 #: Laws that need the object's curvature and get it from its analytic model (oracle curvature).
 ORACLE_CURVATURE_LAWS = frozenset({"null_space"})
 #: Joint velocity limits of the QP (rad/s).
@@ -77,14 +93,12 @@ PREGRASP_DRAWS = 100
 OBJECT_GEOM_GROUPS = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
 #: Pre-grasp arm poses keep this far from every joint limit (rad).
 PREGRASP_LIMIT_ROOM = 0.1
-#: Arm joints closer than LIMIT_ZONE (rad) to a limit get a joint task pushing them away at
-#: LIMIT_PUSH_GAIN rad/s per rad of intrusion.
-LIMIT_ZONE = 0.3
-LIMIT_PUSH_GAIN = 2.0
 CLOSING_ATTEMPTS = 10
-#: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
-#: turned 30° towards the tip's end (+z), away from the distal link.
-PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
+#: The ``blocked`` outcome: the avoidance held the motion (a collision row at its bound) on every
+#: one of BLOCKED_TICKS ticks while the sensed residual V = ε_f + ε_m fell by less than
+#: BLOCKED_PROGRESS of its value at the window's start.
+BLOCKED_TICKS = 150
+BLOCKED_PROGRESS = 0.05
 #: Lift test (issue 5): squeeze force per fingertip (N) and its settling time, lift height and
 #: speed, hold time, and the largest slip relative to the palm that still counts as held.
 LIFT_SQUEEZE_FORCE = 6.0
@@ -131,6 +145,10 @@ class TrialConfig:
     noise: bool = True
     hold_object: bool = True
     validate: bool = True
+    avoidance: bool = True
+    avoidance_distance: float = MINIMUM_DISTANCE
+    avoidance_detection: float = DETECTION_DISTANCE
+    avoidance_gain: float = GAIN
 
     def __post_init__(self) -> None:
         object_spec(self.object)
@@ -144,6 +162,10 @@ class TrialConfig:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if self.max_ticks <= 0:
             raise ValueError(f"max_ticks must be positive, got {self.max_ticks!r}")
+        if not 0.0 <= self.avoidance_distance < self.avoidance_detection:
+            raise ValueError("need 0 <= avoidance_distance < avoidance_detection")
+        if not 0.0 < self.avoidance_gain <= 1.0:
+            raise ValueError(f"avoidance_gain must be in (0, 1], got {self.avoidance_gain!r}")
 
 
 @dataclass
@@ -165,12 +187,39 @@ class TrialRecord:
     grasp_size: float
     final_contacts: list[dict]
     wall_s: float
+    initial_contacts: list[dict] = field(default_factory=list)
+    avoidance: bool = True
     reason: str = ""
     epsilon: float | None = None
     lift: dict | None = None
     oracle_curvature: bool = False
     history: dict[str, list[float]] = field(default_factory=dict)
     trace: list[dict] = field(default_factory=list, repr=False)
+
+    @classmethod
+    def failed(cls, config: TrialConfig, seed: int, reason: str, wall_s: float) -> TrialRecord:
+        """The record of a trial that produced none (it raised, or its process died)."""
+        nan = float("nan")
+        return cls(
+            seed=seed,
+            object=config.object,
+            contacts=config.contacts,
+            law=config.law,
+            outcome="unstable",
+            ticks=0,
+            orientation_initial=nan,
+            orientation_final=nan,
+            eps_f_final=nan,
+            eps_m_final=nan,
+            eps_f_sensed_final=nan,
+            eps_m_sensed_final=nan,
+            grasp_size=nan,
+            final_contacts=[],
+            wall_s=wall_s,
+            reason=reason,
+            avoidance=config.avoidance,
+            oracle_curvature=config.law in ORACLE_CURVATURE_LAWS,
+        )
 
     def to_json(self, with_history: bool = True) -> dict:
         """A JSON-ready dict (no per-tick contact trace; the rerun recording holds that)."""
@@ -199,25 +248,9 @@ class _Trial:
         self.substeps = max(1, round(self.dt / self.model.opt.timestep))
         noise = LoadCellNoise(noise_rng, enabled=config.noise)
         self.sensor = ContactSensor(self.model, self.robot, noise, config.contact_threshold)
-        n_hand = 4
-        self.qp = HybridQP(
-            lower=self.kin.lower,
-            upper=self.kin.upper,
-            velocity_limit=np.r_[
-                np.full(N_ARM, ARM_VELOCITY_LIMIT), np.full(n_hand, HAND_VELOCITY_LIMIT)
-            ],
-            dt=self.dt,
-            posture=np.zeros(N_ARM),
-            weights=QPWeights(),
-        )
-        self.q_target = np.zeros(self.model.nu)
-        self.q_velocity = np.zeros(self.model.nu)
-        self.qp_bounded = False
+        self._build_hybrid_layer()
         model = self.model
         servo_dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
-        stall_margin = LIMIT_MARGIN + 0.01
-        self._arm_stall_low = model.actuator_ctrlrange[:N_ARM, 0] + stall_margin
-        self._arm_stall_high = model.actuator_ctrlrange[:N_ARM, 1] - stall_margin
         self.servo_lead = (-model.actuator_biasprm[:, 2] + model.dof_damping[servo_dofs]) / (
             model.actuator_gainprm[:, 0]
         )
@@ -239,6 +272,55 @@ class _Trial:
             self.law_params.setdefault("beta", config.f_tolerance)
         self.reason = ""
 
+    def _build_hybrid_layer(self) -> None:
+        """The QP's configuration, solver, and the limits and fixed tasks of every tick."""
+        cfg, robot, model = self.config, self.robot, self.model
+        self.configuration = Configuration(self.kin, robot, model, self.data, self.dt)
+        n = robot.n_actuated
+        actuated = robot.actuated_joints
+        self.arm_vars = robot.actuated(*ARM_JOINTS)
+        self.spread_var = int(robot.actuated("f1_spread")[0])
+        self.inner_vars = robot.actuated(*(f"{f}_inner" for f in FINGERS))
+        speed = np.full(n, HAND_VELOCITY_LIMIT)
+        speed[self.arm_vars] = ARM_VELOCITY_LIMIT
+        self.joint_limit = JointPositionLimit(
+            self.kin.lower[actuated], self.kin.upper[actuated], pushed=self.arm_vars
+        )
+        self.limits = [VelocityLimit(speed), self.joint_limit]
+        if cfg.contacts == 2:
+            # Two contacts: F1 and F2 stay side by side (the spread motor is not backdrivable).
+            self.limits.append(LockedJoints([self.spread_var], n))
+        self.avoidance: CollisionAvoidanceLimit | None = None
+        if cfg.avoidance:
+            scene = self.scene
+            table = [
+                g
+                for g in np.flatnonzero(scene.environment_geom_mask)
+                if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+            ]
+            pairs = collision_pairs(
+                model, robot.robot_geoms, robot.tip_geoms, scene.object_geoms, np.array(table)
+            )
+            frames = np.full(model.ngeom, -1)
+            for g in robot.robot_geoms:
+                frames[g] = self.kin.frame_id(model.body(model.geom_bodyid[g]).name)
+            self.avoidance = CollisionAvoidanceLimit(
+                model,
+                pairs,
+                frames,
+                minimum_distance=cfg.avoidance_distance,
+                detection_distance=cfg.avoidance_detection,
+                gain=cfg.avoidance_gain,
+            )
+            self.limits.append(self.avoidance)
+        self.solver = QPSolver(n, max_rows=self.avoidance.max_rows if self.avoidance else 0)
+        self.posture = PostureTask(self.arm_vars, np.zeros(N_ARM))
+        self.damping = DampingTask()
+        self.q_target = np.zeros(n)
+        self.q_velocity = np.zeros(n)
+        self.qp_path = "unconstrained"
+        self.avoidance_rows = 0
+
     # -- phases ---------------------------------------------------------------------------------
 
     def start(self) -> str:
@@ -258,14 +340,13 @@ class _Trial:
             )
             if pre is None:
                 continue
-            hand = np.zeros(8)
-            hand[[0, 3]] = pre.spread
+            hand = self.robot.coupling[N_ARM:, self.spread_var] * pre.spread
             arm, error = arm_configuration_for_palm(self.kin, pre.palm, hand)
             room = np.minimum(arm - self.kin.lower[:N_ARM], self.kin.upper[:N_ARM] - arm)
             if error > 1e-3 or room.min() < PREGRASP_LIMIT_ROOM:
                 continue
             scene.reset(arm)
-            data.qpos[robot.hand_qpos[[0, 3]]] = pre.spread
+            data.qpos[robot.hand_qpos] = hand
             mujoco.mj_forward(self.model, data)
             hits = collisions(scene)
             touching = true_contacts(scene).touching.any()
@@ -274,10 +355,12 @@ class _Trial:
         else:
             return f"no reachable, collision-free pre-grasp pose in {PREGRASP_DRAWS} draws"
         scene.hold_object(cfg.hold_object)
-        self.q_target = np.r_[arm, pre.spread, 0.0, 0.0, 0.0]
+        self.q_target = np.zeros(self.robot.n_actuated)
+        self.q_target[self.arm_vars] = arm
+        self.q_target[self.spread_var] = pre.spread
         self.q_velocity = np.zeros_like(self.q_target)
         data.ctrl[:] = self.q_target
-        self.qp.posture = arm.copy()
+        self.posture.nominal = arm.copy()
         self._physics(0.2)
         self.sensor.tare(data)
         return ""
@@ -315,8 +398,10 @@ class _Trial:
                     closing[list(group)] = False
             if not closing.any():
                 return ""
-            inner = self.q_target[8:11]
-            inner[closing] = np.minimum(inner[closing] + step, self.kin.upper[[8, 11, 13]][closing])
+            inner = self.inner_vars[closing]
+            self.q_target[inner] = np.minimum(
+                self.q_target[inner] + step, self.joint_limit.upper[inner]
+            )
             self._physics_ticks(1)
             if self._unstable():
                 return "unstable"
@@ -342,7 +427,8 @@ class _Trial:
             return "contact_lost", 0, float("nan")
         pos0 = start.virtual.positions
         size = max(float(np.max(np.linalg.norm(pos0[:, None] - pos0[None], axis=-1))), 1e-3)
-        converged_for = lost_for = at_limit_for = 0
+        converged_for = lost_for = at_limit_for = blocked_for = 0
+        blocked_from = np.inf
         for tick in range(1, cfg.max_ticks + 1):
             sensed = self.sensor.read(self.data)
             operators = (
@@ -388,9 +474,21 @@ class _Trial:
             converged_for = converged_for + 1 if converged else 0
             if converged_for >= cfg.converge_ticks:
                 return "converged", tick, size
-            at_limit_for = at_limit_for + 1 if self._at_limit() else 0
+            at_limit_for = at_limit_for + 1 if self.joint_limit.at_limit(self.q_target) else 0
             if at_limit_for >= cfg.limit_ticks:
                 return "joint_limit", tick, size
+            # Blocked: the avoidance holds the motion and the residual does not fall.
+            value = eps_f_now + eps_m_now if grasp is not None else np.inf
+            if self.avoidance_rows:
+                blocked_for += 1
+                blocked_from = value if blocked_for == 1 else blocked_from
+                if blocked_for >= BLOCKED_TICKS:
+                    if value > (1.0 - BLOCKED_PROGRESS) * blocked_from:
+                        self.reason = ", ".join(self.avoidance_names())
+                        return "blocked", tick, size
+                    blocked_for = 0
+            else:
+                blocked_for = 0
         return "timeout", cfg.max_ticks, size
 
     # -- per tick -------------------------------------------------------------------------------
@@ -413,111 +511,69 @@ class _Trial:
         setpoint: float | None = None,
         carry: np.ndarray | None = None,
     ) -> None:
-        """Hybrid force-position step: QP over the joint velocities, integrate into targets.
+        """Hybrid force-position step: assemble this tick's tasks, solve the QP over the actuated
+        joints' velocities with the limits, integrate into the servo targets.
 
         ``setpoint`` overrides the normal force setpoint (the lift test's squeeze); ``carry`` is a
         world velocity added to every tracked contact (the lift itself).
         """
         cfg = self.config
         setpoint = cfg.force_setpoint if setpoint is None else setpoint
-        q = self.data.qpos[self.robot.robot_qpos]
-        self.kin.update(q)
+        self.configuration.update(self.q_target)
         # A finger that lost contact keeps its last sensed contact for memory_ticks and is pushed
         # back along that normal (the admittance with N = 0); after that it closes by joint.
         memory = self.contact_memory
         memory.update(sensed)
         tracked = np.flatnonzero(memory.age <= cfg.memory_ticks)
-        pressing = np.where(sensed.active, sensed.normal_force, 0.0)
-        normal_speed = np.clip(
-            cfg.admittance_gain * (pressing - setpoint),
-            -cfg.normal_speed_cap,
-            cfg.normal_speed_cap,
-        )
-        # The pad is a sphere: the contact on the object follows the pad's centre (the site),
-        # whatever the pad's spin, so the centre is what tracks the contact velocity.
-        jacobians = np.zeros((len(tracked), 6, self.kin.model.nv))
-        for row, i in enumerate(tracked):
-            jacobians[row] = self.kin.jacobian(self.tip_frames[i])
-        # Roll the pad when the contact direction s strays more than the dead band from the pad's
-        # front s*: a tip turning at ω moves a fixed contact by ds = -ω x s, so ω runs along
-        # s* x s. Rolling also moves the contact on the object, which the law does not model,
-        # hence the dead band.
-        sites = self.robot.tip_sites[tracked]
-        offsets = memory.positions[tracked] - self.data.site_xpos[sites]
-        directions = offsets / np.maximum(np.linalg.norm(offsets, axis=1, keepdims=True), 1e-9)
-        pad_front = self.data.site_xmat[sites].reshape(-1, 3, 3) @ PAD_FRONT
-        axes = cross(pad_front, directions)
-        sines = np.linalg.norm(axes, axis=1)
-        stray = np.arctan2(sines, np.einsum("ij,ij->i", pad_front, directions))
-        stray -= cfg.pad_dead_band
-        rolling = np.where(
-            ((stray > 0) & (sines > 1e-9))[:, None],
-            cfg.pad_roll_gain * stray[:, None] * axes / np.maximum(sines, 1e-9)[:, None],
-            0.0,
-        )
-        # The pad's centre runs on a surface offset by the pad radius: to move the contact at v
-        # on a surface of curvature κ, the centre moves at v (1 + R κ).
-        kappa = memory.curvature_along(tracked, tangential[tracked])
-        scale = 1.0 + self.sensor.radius * kappa[:, None]
-        targets = (
-            scale * tangential[tracked] + normal_speed[tracked, None] * memory.normals[tracked]
-        )
+        frames = [self.tip_frames[i] for i in tracked]
+        normals = memory.normals[tracked]
+        pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
+        speeds = admittance_speed(pressing, setpoint, cfg.admittance_gain, cfg.normal_speed_cap)
+        velocities = tangential[tracked]
         if carry is not None:
-            targets += carry
-        # Close, by joint, the fingers of a virtual finger that has no contact left to track;
-        # a finger whose partner holds the contact opens, to keep its links off the object.
-        joint_targets = {}
+            velocities = velocities + carry
+            speeds = speeds + normals @ carry
+        kappa = memory.curvature_along(tracked, tangential[tracked])
+        tasks = [
+            ContactTrackingTask(frames, velocities, normals, kappa, self.sensor.radius),
+            NormalAdmittanceTask(frames, normals, speeds),
+            PadRollingTask(frames, memory.positions[tracked], cfg.pad_roll_gain, cfg.pad_dead_band),
+            self.posture,
+            JointVelocityTask(self._joint_targets(memory)),
+            self.damping,
+        ]
+        solution = self.solver.solve(self.configuration, tasks, self.limits)
+        self.q_target += solution.x * self.dt
+        self.joint_limit.clip(self.q_target)
+        self.q_velocity = solution.x
+        self.qp_path = solution.path
+        self.avoidance_rows = solution.active_rows
+
+    def avoidance_names(self) -> list[str]:
+        """The pairs the collision avoidance held on the last tick ("robot geom/world geom")."""
+        if self.avoidance is None:
+            return []
+        model = self.model
+        pairs = self.avoidance.active_pairs
+        return [f"{model.geom(a).name}/{model.geom(b).name}" for a, b in pairs]
+
+    def _joint_targets(self, memory: ContactMemory) -> dict[int, float]:
+        """Velocity targets of directly commanded joints: the fingers of a virtual finger with no
+        contact left to track close; a member whose partner holds the contact opens, to keep its
+        links off the object; arm joints near a limit are pushed away from it."""
+        cfg = self.config
+        targets = self.joint_limit.avoidance_targets(self.q_target)
+        speed = FREE_FINGER_CLOSING * cfg.closing_speed
         for group in FINGER_GROUPS[cfg.contacts]:
             free = [i for i in group if memory.age[i] > cfg.memory_ticks]
-            speed = FREE_FINGER_CLOSING * cfg.closing_speed
             for i in free:
+                var = int(self.inner_vars[i])
                 if len(free) == len(group):
-                    joint_targets[INNER_VARS[i]] = speed
+                    targets[var] = speed
                 else:
-                    inner = self.q_target[INNER_VARS[i]]
-                    joint_targets[INNER_VARS[i]] = float(
-                        np.clip(FREE_MEMBER_GAIN * (FREE_MEMBER_INNER - inner), -speed, speed)
-                    )
-        # Arm joints inside the avoidance zone of a limit are asked to move away from it.
-        arm = self.q_target[:N_ARM]
-        push = np.maximum(0.0, LIMIT_ZONE - (arm - self._ctrl_low[:N_ARM])) - np.maximum(
-            0.0, LIMIT_ZONE - (self._ctrl_high[:N_ARM] - arm)
-        )
-        for joint in np.flatnonzero(push):
-            joint_targets[int(joint)] = LIMIT_PUSH_GAIN * push[joint]
-        full_target = self._full_target()
-        # Two contacts: F1 and F2 stay side by side (the spread motor is not backdrivable).
-        locked = (SPREAD_VAR,) if cfg.contacts == 2 else ()
-        result = self.qp.solve(
-            full_target,
-            jacobians[:, :3],
-            targets,
-            joint_targets,
-            jacobians[:, 3:],
-            rolling,
-            locked,
-        )
-        self.q_target += result.reduced * self.dt
-        np.clip(self.q_target, self._ctrl_low, self._ctrl_high, out=self.q_target)
-        self.q_velocity = result.reduced
-        self.qp_bounded = result.bounded
-
-    def _full_target(self) -> np.ndarray:
-        """The 15 joint targets (couplings applied) of the 11 actuator targets."""
-        return self.qp.coupling @ self.q_target
-
-    @property
-    def _ctrl_low(self) -> np.ndarray:
-        return self.model.actuator_ctrlrange[:, 0]
-
-    @property
-    def _ctrl_high(self) -> np.ndarray:
-        return self.model.actuator_ctrlrange[:, 1]
-
-    def _at_limit(self) -> bool:
-        """An arm joint held by the QP's limit damper (within its margin of a limit)."""
-        arm = self.q_target[:N_ARM]
-        return bool(((arm <= self._arm_stall_low) | (arm >= self._arm_stall_high)).any())
+                    opening = FREE_MEMBER_GAIN * (FREE_MEMBER_INNER - self.q_target[var])
+                    targets[var] = float(np.clip(opening, -speed, speed))
+        return targets
 
     def _physics(self, seconds: float) -> None:
         for _ in range(round(seconds / self.model.opt.timestep)):
@@ -531,7 +587,9 @@ class _Trial:
         # Velocity feed-forward through the setpoint: a PD servo tracking a ramp lags by
         # (kv + damping) / kp times the speed; leading the setpoint by that much removes the lag.
         setpoint = np.clip(
-            self.q_target + self.servo_lead * self.q_velocity, self._ctrl_low, self._ctrl_high
+            self.q_target + self.servo_lead * self.q_velocity,
+            self.joint_limit.lower,
+            self.joint_limit.upper,
         )
         for _ in range(ticks):
             increment = (setpoint - data.ctrl) / self.substeps
@@ -577,7 +635,9 @@ class _Trial:
                 "sensed_active": sensed.active.copy(),
                 "sensed_forces": sensed.force_world.copy(),
                 "commanded_velocities": commanded,
-                "qp_bounded": self.qp_bounded,
+                "qp_bounded": self.qp_path != "unconstrained",
+                "qp_path": self.qp_path,
+                "avoidance_rows": self.avoidance_rows,
                 "mode": mode,
                 "true_positions": truth.positions,
                 "true_normals": truth.normals,
@@ -627,8 +687,8 @@ class _Trial:
             return float("nan")
         return hand_orientation(grasp.virtual.positions, object_axis(self.scene))
 
-    def final_contacts(self) -> list[dict]:
-        """True final contacts per finger in the object frame."""
+    def true_contacts(self) -> list[dict]:
+        """True contacts per touching finger now, in the object frame (for the record)."""
         truth = true_contacts(self.scene)
         rotation = self.data.xmat[self.scene.object_body].reshape(3, 3)
         origin = self.data.xpos[self.scene.object_body]
@@ -653,11 +713,13 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
     trial = _Trial(config, seed)
     outcome, ticks, size = "", 0, float("nan")
     orientation_initial = float("nan")
+    initial_contacts: list[dict] = []
     reason, failure = trial.prepare()
     if reason:
         outcome = "unstable"
     else:
         orientation_initial = trial.orientation()
+        initial_contacts = trial.true_contacts()
         if failure:
             outcome = failure
         else:
@@ -665,7 +727,7 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
     history = trial.history
     last = {key: (values[-1] if values else float("nan")) for key, values in history.items()}
     orientation_final = trial.orientation()
-    final_contacts = trial.final_contacts()
+    final_contacts = trial.true_contacts()
     epsilon = lift = None
     if outcome == "converged" and config.validate:
         epsilon = grasp_epsilon(trial.scene)
@@ -685,6 +747,8 @@ def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
         eps_m_sensed_final=last["eps_m_sensed"],
         grasp_size=size,
         final_contacts=final_contacts,
+        initial_contacts=initial_contacts,
+        avoidance=config.avoidance,
         wall_s=time.perf_counter() - wall,
         reason=reason or trial.reason,
         epsilon=epsilon,

@@ -222,6 +222,7 @@ def test_a_trial_that_kills_its_worker_becomes_an_unstable_record(tmp_path, monk
         "table_collision": 0,
         "contact_lost": 0,
         "joint_limit": 0,
+        "blocked": 0,
         "timeout": 0,
         "unstable": 1,
     }

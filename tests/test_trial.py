@@ -1,4 +1,4 @@
-"""The closed loop: QP layer, determinism, the rerun trace, the trial command line."""
+"""The closed loop: determinism, convergence, the rerun trace, the trial command line."""
 
 from __future__ import annotations
 
@@ -6,11 +6,9 @@ import json
 
 import numpy as np
 import pytest
-import qpsolvers
 from rerun.chunk import RrdReader
 
 from experiments.trial import main as trial_main
-from graspsim.hybrid_qp import N_VARS, HybridQP, coupling_matrix
 from graspsim.recording import write_trace
 from graspsim.trial import TrialConfig, run_trial
 
@@ -22,63 +20,6 @@ CONVERGING_SEED = 17
 def converging_record():
     config = TrialConfig(object="towel_roll", contacts=2)
     return config, run_trial(config, CONVERGING_SEED)
-
-
-def test_coupling_matrix_keeps_hand_coupling():
-    qdot = coupling_matrix() @ np.arange(1.0, N_VARS + 1)
-    spread, inner1, outer1, spread2, inner2, outer2, inner3, outer3 = qdot[7:]
-    assert spread2 == spread
-    assert outer1 == pytest.approx(inner1 / 3)
-    assert outer2 == pytest.approx(inner2 / 3)
-    assert outer3 == pytest.approx(inner3 / 3)
-
-
-def _box_qp(active_bound: bool):
-    rng = np.random.default_rng(4)
-    lower, upper = -np.full(15, 3.0), np.full(15, 3.0)
-    qp = HybridQP(lower, upper, np.full(N_VARS, 1.0), dt=0.02, posture=np.zeros(7))
-    jacobians = rng.normal(size=(3, 3, 15))
-    targets = rng.normal(size=(3, 3)) * (5.0 if active_bound else 0.01)
-    return qp, np.zeros(15), jacobians, targets
-
-
-@pytest.mark.parametrize("active_bound", [False, True])
-def test_hybrid_qp_matches_a_fresh_qpsolvers_solution(active_bound):
-    qp, q, jacobians, targets = _box_qp(active_bound)
-    result = qp.solve(q, jacobians, targets)
-    assert result.bounded == active_bound
-    # The same QP, written out and solved from scratch by qpsolvers/OSQP.
-    rows = jacobians.reshape(-1, 15) @ qp.coupling
-    w = qp.weights
-    hessian = w.contact * rows.T @ rows + (w.posture * np.diag([1.0] * 7 + [0.0] * 4))
-    hessian += w.regularisation * np.eye(N_VARS)
-    gradient = -w.contact * rows.T @ targets.reshape(-1)
-    low, high = qp.bounds(q[qp._var_joint])
-    reference = qpsolvers.solve_qp(
-        hessian, gradient, lb=low, ub=high, solver="osqp", eps_abs=1e-9, eps_rel=1e-9
-    )
-    np.testing.assert_allclose(result.reduced, reference, atol=1e-4)
-
-
-def test_box_active_set_matches_qpsolvers_on_random_box_qps():
-    from graspsim.hybrid_qp import _box_active_set
-
-    rng = np.random.default_rng(11)
-    solved = 0
-    for _ in range(40):
-        basis = rng.normal(size=(9, N_VARS))
-        hessian = basis.T @ basis + 1e-3 * np.eye(N_VARS)
-        gradient = rng.normal(size=N_VARS) * 3.0
-        low, high = -rng.uniform(0.0, 1.0, N_VARS), rng.uniform(0.0, 1.0, N_VARS)
-        unconstrained = np.linalg.solve(hessian, -gradient)
-        result = _box_active_set(hessian, gradient, low, high, unconstrained)
-        reference = qpsolvers.solve_qp(
-            hessian, gradient, lb=low, ub=high, solver="osqp", eps_abs=1e-10, eps_rel=1e-10
-        )
-        if result is not None:
-            solved += 1
-            np.testing.assert_allclose(result, reference, atol=1e-4)
-    assert solved == 40
 
 
 def test_same_seed_same_record(converging_record):

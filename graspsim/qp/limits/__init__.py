@@ -1,0 +1,18 @@
+"""Limits of the hybrid layer: each contributes bounds or inequality rows to the tick's QP."""
+
+from graspsim.qp.limits.base import Box, Inequalities, Limit
+from graspsim.qp.limits.collision_avoidance import CollisionAvoidanceLimit, collision_pairs
+from graspsim.qp.limits.joint_position_limit import JointPositionLimit
+from graspsim.qp.limits.locked_joints import LockedJoints
+from graspsim.qp.limits.velocity_limit import VelocityLimit
+
+__all__ = [
+    "Box",
+    "CollisionAvoidanceLimit",
+    "Inequalities",
+    "JointPositionLimit",
+    "Limit",
+    "LockedJoints",
+    "VelocityLimit",
+    "collision_pairs",
+]

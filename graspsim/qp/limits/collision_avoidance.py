@@ -1,0 +1,153 @@
+"""Collision avoidance: the robot's body keeps a minimum distance from the object and the table.
+
+Modelled on mink's ``CollisionAvoidanceLimit`` (kevinzakka/mink), written for this layer's
+variables and Pinocchio Jacobians. For a pair (robot geom ``a``, world geom ``b``) at signed
+distance ``d`` with witness points ``p_a``, ``p_b`` and unit normal ``n`` from ``a`` to ``b``
+(MuJoCo's ``mj_geomDistance``), the distance changes at ``ḋ = −nᵀ J_a(p_a) x`` when only the
+robot moves (the object's pose is vision's estimate, taken as still over a tick). The velocity
+damper
+
+    ḋ >= −γ (d − d_min) / dt      ⟺      nᵀ J_a(p_a) x <= γ max(d − d_min, 0) / dt
+
+lets the pair close at most a fraction γ of its remaining gap to ``d_min`` per tick and never
+approach once inside ``d_min``; x = 0 always satisfies it, so the QP stays feasible. Rows exist
+only for pairs closer than the detection distance, at most ``max_rows`` of them (the nearest),
+so that the persistent solver keeps its sparsity pattern.
+
+Pairs: every robot geom that is not a fingertip pad against every object geom (the pads are
+meant to touch the object), and every robot geom on a moving body against the table's geoms.
+The floor (a plane 0.76 m below the table top, out of the hand's reach) is left out.
+
+Only the robot's model at its encoder reading and the object's model at its pose as known from
+vision enter: no contact ground truth. A broad phase (bounding spheres of the robot's geoms
+against world-frame bounding boxes of the others, vectorised) keeps the exact distance queries
+to the pairs that can be near.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from graspsim.qp.configuration import Configuration
+from graspsim.qp.limits.base import Inequalities, Limit
+
+#: Defaults: distance kept (m), distance below which a pair gets a row (m), damper gain (0..1].
+MINIMUM_DISTANCE = 0.003
+DETECTION_DISTANCE = 0.02
+GAIN = 0.5
+MAX_ROWS = 12
+
+
+class CollisionAvoidanceLimit(Limit):
+    """Velocity-damper rows keeping robot geoms ``d_min`` from object and table geoms."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        pairs: np.ndarray,
+        frames: np.ndarray,
+        minimum_distance: float = MINIMUM_DISTANCE,
+        detection_distance: float = DETECTION_DISTANCE,
+        gain: float = GAIN,
+        max_rows: int = MAX_ROWS,
+    ) -> None:
+        """``pairs`` is ``(p, 2)`` geom ids (robot geom, world geom); ``frames[g]`` is the
+        Pinocchio frame of robot geom ``g``'s body."""
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"gain must be in (0, 1], got {gain!r}")
+        if not 0.0 <= minimum_distance < detection_distance:
+            raise ValueError("need 0 <= minimum_distance < detection_distance")
+        self.model = model
+        self.pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
+        self.frames = frames
+        self.minimum_distance = minimum_distance
+        self.detection_distance = detection_distance
+        self.gain = gain
+        self.max_rows = max_rows
+        self._robot = self.pairs[:, 0]
+        self._world = self.pairs[:, 1]
+        self._world_geoms, self._world_index = np.unique(self._world, return_inverse=True)
+        self._aabb_centre = model.geom_aabb[self._world_geoms, :3]
+        self._aabb_half = model.geom_aabb[self._world_geoms, 3:]
+        self._rbound = model.geom_rbound[self._robot]
+        self._fromto = np.zeros(6)
+        #: The pairs of the last call's rows and their distances (for records and tests).
+        self.active_pairs: list[tuple[int, int]] = []
+        self.active_distances: list[float] = []
+
+    def gaps(self, data: mujoco.MjData) -> np.ndarray:
+        """Lower bounds of every pair's distance (broad phase): robot geom bounding sphere
+        against the world geom's bounding box in the world frame."""
+        rotation = data.geom_xmat[self._world_geoms].reshape(-1, 3, 3)
+        centre = data.geom_xpos[self._world_geoms] + np.einsum(
+            "gij,gj->gi", rotation, self._aabb_centre
+        )
+        half = np.einsum("gij,gj->gi", np.abs(rotation), self._aabb_half)
+        offset = np.abs(data.geom_xpos[self._robot] - centre[self._world_index])
+        outside = np.maximum(offset - half[self._world_index], 0.0)
+        return np.linalg.norm(outside, axis=1) - self._rbound
+
+    def inequalities(self, configuration: Configuration) -> Inequalities | None:
+        data = configuration.data
+        gaps = self.gaps(data)
+        near = np.flatnonzero(gaps < self.detection_distance)
+        self.active_pairs, self.active_distances = [], []
+        if not len(near):
+            return None
+        rows, bounds, names = [], [], []
+        found = []
+        for k in near[np.argsort(gaps[near], kind="stable")]:
+            a, b = int(self._robot[k]), int(self._world[k])
+            distance = mujoco.mj_geomDistance(
+                self.model, data, a, b, self.detection_distance, self._fromto
+            )
+            if distance < self.detection_distance:
+                found.append((distance, a, b, self._fromto.copy()))
+        if not found:
+            return None
+        found.sort(key=lambda item: item[0])
+        for distance, a, b, fromto in found[: self.max_rows]:
+            normal = _normal(self.model, data, distance, fromto, a, b)
+            jacobian = configuration.point_jacobian(int(self.frames[a]), fromto[:3])
+            rows.append(normal @ jacobian)
+            gap = max(distance - self.minimum_distance, 0.0)
+            bounds.append(self.gain * gap / configuration.dt)
+            names.append(f"{self.model.geom(a).name}/{self.model.geom(b).name}")
+            self.active_pairs.append((a, b))
+            self.active_distances.append(float(distance))
+        return Inequalities(np.array(rows), np.array(bounds), tuple(names))
+
+
+def _normal(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    distance: float,
+    fromto: np.ndarray,
+    a: int,
+    b: int,
+) -> np.ndarray:
+    """Unit normal from geom ``a`` towards geom ``b``: the witness segment divided by the signed
+    distance (the segment points from b into a when they overlap); the centres' direction when
+    the segment is degenerate (touching)."""
+    segment = fromto[3:] - fromto[:3]
+    if abs(distance) > 1e-6:
+        return segment / distance
+    direction = data.geom_xpos[b] - data.geom_xpos[a]
+    return direction / max(float(np.linalg.norm(direction)), 1e-12)
+
+
+def collision_pairs(
+    model: mujoco.MjModel,
+    robot_geoms: np.ndarray,
+    pad_geoms: np.ndarray,
+    object_geoms: np.ndarray,
+    table_geoms: np.ndarray,
+) -> np.ndarray:
+    """``(p, 2)`` (robot geom, world geom) pairs of the limit: links (not pads) against the
+    object, every robot geom on a moving body against the table."""
+    moving = [int(g) for g in robot_geoms if model.body_weldid[model.geom_bodyid[g]] != 0]
+    links = [g for g in moving if g not in set(int(p) for p in pad_geoms)]
+    pairs = [(a, int(b)) for a in links for b in object_geoms]
+    pairs += [(a, int(b)) for a in moving for b in table_geoms]
+    return np.array(pairs, dtype=int).reshape(-1, 2)

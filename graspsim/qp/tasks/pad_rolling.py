@@ -1,0 +1,63 @@
+"""Pad rolling: keep each contact on the front of its fingertip pad, away from the finger links."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from graspsim.qp.configuration import Configuration
+from graspsim.qp.tasks.base import Objective, Task
+
+#: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
+#: turned 30° towards the tip's end (+z), away from the distal link.
+PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
+
+
+class PadRollingTask(Task):
+    """Turn a fingertip when its contact strays from the pad's front.
+
+    With ``s`` the unit direction from the pad centre to the contact and ``s*`` the pad's front
+    (:data:`PAD_FRONT` in the tip frame), a tip turning at ``ω`` moves a fixed contact over the
+    pad by ``ds = −ω × s``, so ``ω`` along ``s* × s`` brings the contact back to the front. The
+    desired rate is ``ω_i = k (θ_i − θ_0) (s* × s)/|s* × s|`` where the contact strays by
+    ``θ_i = ∠(s*, s)`` more than the dead band ``θ_0``, else zero. Cost ``w Σ_i |J_ω,i x − ω_i|²``.
+    Rolling also moves the contact on the object, which the law does not model, hence the dead
+    band and the small weight.
+    """
+
+    def __init__(
+        self,
+        frames: list[int],
+        contact_points: np.ndarray,
+        gain: float,
+        dead_band: float,
+        weight: float = 2e-5,
+    ) -> None:
+        self.frames = frames
+        self.contact_points = contact_points
+        self.gain = gain
+        self.dead_band = dead_band
+        self.weight = weight
+
+    def rates(self, configuration: Configuration) -> np.ndarray:
+        """``(m, 3)`` desired angular velocities of the tips (world)."""
+        rates = np.zeros((len(self.frames), 3))
+        for i, frame in enumerate(self.frames):
+            placement = configuration.placement(frame)
+            offset = self.contact_points[i] - placement.translation
+            direction = offset / max(float(np.linalg.norm(offset)), 1e-9)
+            front = placement.rotation @ PAD_FRONT
+            axis = np.cross(front, direction)
+            sine = float(np.linalg.norm(axis))
+            stray = np.arctan2(sine, float(front @ direction)) - self.dead_band
+            if stray > 0 and sine > 1e-9:
+                rates[i] = self.gain * stray * axis / sine
+        return rates
+
+    def objective(self, configuration: Configuration) -> Objective:
+        n = configuration.n
+        hessian, linear = np.zeros((n, n)), np.zeros(n)
+        for frame, rate in zip(self.frames, self.rates(configuration), strict=True):
+            rows = configuration.frame_jacobian(frame)[3:]
+            hessian += rows.T @ rows
+            linear -= rows.T @ rate
+        return Objective(self.weight * hessian, self.weight * linear)
