@@ -398,10 +398,13 @@ class _Trial:
                     closing[list(group)] = False
             if not closing.any():
                 return ""
-            inner = self.inner_vars[closing]
-            self.q_target[inner] = np.minimum(
-                self.q_target[inner] + step, self.joint_limit.upper[inner]
-            )
+            if self.avoidance is None:
+                inner = self.inner_vars[closing]
+                self.q_target[inner] = np.minimum(
+                    self.q_target[inner] + step, self.joint_limit.upper[inner]
+                )
+            else:
+                self._close_step(closing)
             self._physics_ticks(1)
             if self._unstable():
                 return "unstable"
@@ -416,6 +419,24 @@ class _Trial:
         ):
             return "contact_lost"
         return ""
+
+    def _close_step(self, closing: np.ndarray) -> None:
+        """One tick of whole-hand-aware closing: the closing fingers' inner joints are asked for
+        the closing speed, the others to hold, through the QP with every limit (collision
+        avoidance included), so a link that would reach the object stops or the arm makes room."""
+        cfg = self.config
+        self.configuration.update(self.q_target)
+        targets = {
+            int(var): (cfg.closing_speed if closing[i] else 0.0)
+            for i, var in enumerate(self.inner_vars)
+        }
+        tasks = [JointVelocityTask(targets), self.posture, self.damping]
+        solution = self.solver.solve(self.configuration, tasks, self.limits)
+        self.q_target += solution.x * self.dt
+        self.joint_limit.clip(self.q_target)
+        self.q_velocity = solution.x
+        self.qp_path = solution.path
+        self.avoidance_rows = solution.active_rows
 
     def control(self) -> tuple[str, int, float]:
         """Run the law until an outcome; returns (outcome, ticks, grasp size)."""
