@@ -66,6 +66,9 @@ def run_once(config: TrialConfig, seed: int, record: bool) -> tuple[float, dict,
             trial.sensor.read = timed(store, "sensing", trial.sensor.read)
             trial._track = timed(store, "qp_layer", trial._track)
             trial._physics_ticks = timed(store, "physics", trial._physics_ticks)
+            if trial.avoidance is not None:
+                limit = trial.avoidance
+                limit.inequalities = timed(store, "avoidance", limit.inequalities)
         control_start = time.perf_counter()
         _, ticks, _ = trial.control()
         control_wall = time.perf_counter() - control_start
@@ -90,8 +93,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=17)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--no-avoidance", action="store_true", help="the paper's procedure (no collision rows)"
+    )
     args = parser.parse_args()
-    config = TrialConfig(object="towel_roll", contacts=2, validate=False)
+    config = TrialConfig(
+        object="towel_roll", contacts=2, validate=False, avoidance=not args.no_avoidance
+    )
     _, _, ticks, (model, start, commands) = run_once(config, args.seed, record=True)
     walls, ratios, bares = [], [], []
     for _ in range(args.repeats):
@@ -100,14 +108,19 @@ def main() -> None:
         walls.append(control_wall)
         bares.append(bare)
         ratios.append(control_wall / bare)
+    procedure = "no avoidance" if args.no_avoidance else "avoidance on"
     print(
-        f"towel roll, 2 contacts, seed {args.seed}: {ticks} controller ticks, {len(commands)} steps"
+        f"towel roll, 2 contacts, seed {args.seed}, {procedure}: {ticks} controller ticks, "
+        f"{len(commands)} steps"
     )
     print("median per-tick cost (last run), microseconds:")
     per_tick = {key: statistics.median(store[key][-ticks:]) * 1e6 for key in store}
+    avoidance = per_tick.pop("avoidance", None)
     per_tick["rest"] = control_wall / ticks * 1e6 - sum(per_tick.values())
     for key in ("sensing", "law", "qp_layer", "physics", "rest"):
         print(f"  {key:10s} {per_tick[key]:8.1f}")
+    if avoidance is not None:
+        print(f"  (of the QP layer, collision avoidance rows: {avoidance:.1f})")
     print(f"bare mj_step replay: median {statistics.median(bares) / ticks * 1e6:.1f} µs per tick")
     print(f"control phase wall time: median {statistics.median(walls):.3f} s over {args.repeats}")
     print(f"ratio to the bare replay: median {statistics.median(ratios):.2f} (goal <= 1.5)")

@@ -1,6 +1,6 @@
 """Grasp control laws of Platt, Grupen & Fagg, "Grasp Control: Theory and Experiments".
 
-Pure numpy/scipy. Conventions in DESIGN.md: outward normals, shape operators dn = S dr,
+Pure numpy/scipy. Conventions in docs/design.md: outward normals, shape operators dn = S dr,
 residuals about the contact centroid, Cartesian tangential velocities (k, 3), v_i · n_i = 0.
 
     from controllers import Contacts, LAWS, residuals

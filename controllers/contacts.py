@@ -1,4 +1,4 @@
-"""The contact set a grasp control law acts on (DESIGN.md, conventions).
+"""The contact set a grasp control law acts on (docs/design.md, conventions).
 
 A :class:`Contacts` holds k >= 2 contact points ``r_i`` (world frame, metres), the unit
 OUTWARD object normals ``n_i`` and, optionally, world-frame shape operators ``S_i`` with

@@ -253,7 +253,7 @@ def summarise(experiment: Experiment, records: list[dict]) -> dict:
             | {name: n for name, n in outcomes.items() if name not in OUTCOMES},
             "orientation": {
                 "definition": "rad; 2 contacts: line through the contacts vs the major axis; "
-                "3 contacts: normal of the contact plane vs the major axis (DESIGN.md)",
+                "3 contacts: normal of the contact plane vs the major axis (docs/design.md)",
                 "bin_edges": edges.tolist(),
                 "initial": histogram(initial, edges),
                 "final": histogram(final, edges),

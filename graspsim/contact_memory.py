@@ -21,7 +21,7 @@ CURVATURE_FORGETTING = 0.95
 class ContactMemory:
     """Each finger's last sensed contact point and normal, ticks since it was sensed, and an
     estimate of the object's shape operator there from successive sensed contacts: the
-    exponentially weighted least-squares S with Δn ≈ S Δr (DESIGN.md's dn = S dr; the paper's
+    exponentially weighted least-squares S with Δn ≈ S Δr (docs/design.md's dn = S dr; the paper's
     "sensing multiple contact normals")."""
 
     def __init__(self, fingers: int, lost_ticks: int) -> None:

@@ -1,6 +1,6 @@
 """MuJoCo's ground truth about the grasp: for metrics, the palm-collision stop and tests only.
 
-Nothing here may feed a controller (DESIGN.md: only sensed quantities drive the robot).
+Nothing here may feed a controller (docs/design.md: only sensed quantities drive the robot).
 """
 
 from __future__ import annotations

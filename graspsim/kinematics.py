@@ -60,13 +60,6 @@ class RobotKinematics:
         jac = pin.getFrameJacobian(self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)
         return self._base_rot6 @ jac
 
-    def point_jacobian(self, frame: int, point_world: np.ndarray) -> np.ndarray:
-        """``3 x nv`` Jacobian of a world point rigidly attached to ``frame``'s body."""
-        jac = self.jacobian(frame)
-        offset = point_world - self.placement(frame).translation
-        # v_p = v_o + w x (p - o) = v_o - [p - o]x w
-        return jac[:3] - pin.skew(offset) @ jac[3:]
-
     def solve_ik(
         self,
         frame: int,

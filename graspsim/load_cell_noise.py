@@ -2,7 +2,7 @@
 
 The Nano17's resolution is about 3 mN in force and 0.015 N·mm (1.5e-5 N·m) in torque (ATI
 Industrial Automation, Nano17 F/T sensor data sheet; the figures the paper's Dexter load cells
-had, DESIGN.md). A real cell also carries a zero offset of a few tens of mN that drifts with
+had, docs/design.md). A real cell also carries a zero offset of a few tens of mN that drifts with
 temperature and mounting preload: constant over a trial, removed by the tare. :class:`LoadCellNoise`
 models both:
 

@@ -1,12 +1,12 @@
 """Oracle curvature for the exact null-space law (eq. 7): the object's analytic shape operators.
 
 Eq. 7 needs the curvature K of the object at each contact, which a load cell does not measure.
-DESIGN.md sanctions one exception to "only sensed quantities": an experiment may hand the law the
-object's analytic curvature, and must label that run "oracle curvature" (the record's
+docs/design.md sanctions one exception to "only sensed quantities": an experiment may hand the
+law the object's analytic curvature, and must label that run "oracle curvature" (the record's
 ``oracle_curvature`` field). Here each sensed contact point is assigned to the object geom it is
 nearest to (signed distances of the primitives, at the object's true pose), and that geom's
-shape operator ``S`` (``dn = S dr``, DESIGN.md) is returned in the world frame, restricted to the
-sensed contact's tangent plane.
+shape operator ``S`` (``dn = S dr``, docs/design.md) is returned in the world frame, restricted
+to the sensed contact's tangent plane.
 
 Shapes: boxes are flat (S = 0); cylinders and the towel roll's rounded cylinder are surfaces of
 revolution, with the parallel curvature ``n_r / r`` (radial component of the normal over the

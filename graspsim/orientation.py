@@ -1,4 +1,4 @@
-"""The paper's hand orientation (Figs. 4 and 6; definition in DESIGN.md)."""
+"""The paper's hand orientation (Figs. 4 and 6; definition in docs/design.md)."""
 
 from __future__ import annotations
 

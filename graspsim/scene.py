@@ -151,9 +151,3 @@ def _empty_prefix_attach_allowed() -> Iterator[None]:
             yield
     finally:
         mujoco.set_mju_user_warning(previous)
-
-
-def load_scene(config: SceneConfig | None = None) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """``(MjModel, MjData)`` of :func:`build_scene` for callers that want MuJoCo objects only."""
-    scene = build_scene(config)
-    return scene.model, scene.data

@@ -263,7 +263,7 @@ class _Trial:
         self.trace: list[dict] = []
         self._ray_geom = np.zeros(1, dtype=np.int32)
         self.contact_memory = ContactMemory(len(FINGERS), config.memory_ticks)
-        # Eq. 7 needs curvature; DESIGN.md allows the object's analytic one, labelled as such.
+        # Eq. 7 needs curvature; docs/design.md allows the object's analytic one, labelled as such.
         self.oracle_curvature = config.law in ORACLE_CURVATURE_LAWS
         # The switching law's β (eq. 18) defaults to the convergence tolerance on |f|: with
         # sensed normals |f| rarely falls below the library's kinematic default of 1e-3.

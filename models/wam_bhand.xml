@@ -5,7 +5,7 @@
   Pinocchio (pin.buildModelFromMJCF), so it has no <include>, and the WAM base is the first body
   under <worldbody>. Angles are radians.
 
-  Arm kinematics: standard (Spong) DH of DESIGN.md / libbarrett wam7w.conf. Body wam_link<i> is
+  Arm kinematics: standard (Spong) DH of docs/design.md / libbarrett wam7w.conf. Body wam_link<i> is
   DH frame i-1 and joint wam_j<i> turns about its z axis; each child body sits at (a_i, 0, d_i)
   rotated by alpha_i about x. The J1/J2 axes cross 0.346 m above the base. Site wam_flange is DH
   frame 7; the hand's palm base (body bhand_palm) sits 0.06 m beyond it, palm normal = local z.

@@ -8,7 +8,8 @@ import pinocchio as pin
 
 from graspsim.robot_index import FINGERS
 
-# Standard DH (Spong) of DESIGN.md: (a, alpha, d) per joint; J1/J2 cross 0.346 m above the base.
+# Standard DH (Spong) of docs/design.md: (a, alpha, d) per joint; J1/J2 cross 0.346 m above
+# the base.
 WAM_DH = [
     (0.0, -np.pi / 2, 0.0),
     (0.0, np.pi / 2, 0.0),

@@ -60,7 +60,7 @@ def test_shape_operator_matches_finite_differences(name, local_point):
         step = 2e-4
         ahead, ahead_normal = _project(scene, point + step * tangent)
         behind, behind_normal = _project(scene, point - step * tangent)
-        # dn = S dr along the surface (DESIGN.md); central differences, error O(step² κ³).
+        # dn = S dr along the surface (docs/design.md); central differences, error O(step² κ³).
         np.testing.assert_allclose(
             (ahead_normal - behind_normal) / (2 * step),
             operator @ (ahead - behind) / (2 * step),

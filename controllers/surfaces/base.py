@@ -14,7 +14,7 @@ class Surface(ABC):
     """A closed convex analytic surface in its own frame (z along the major axis).
 
     Points are arrays (..., 3). ``normal`` and ``shape_operator`` expect points ON the
-    surface (use :meth:`project` first). Shape operators follow DESIGN.md: world-frame 3×3,
+    surface (use :meth:`project` first). Shape operators follow docs/design.md: world-frame 3×3,
     symmetric, zero on the normal, dn = S dr for tangent dr.
     """
 
