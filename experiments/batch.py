@@ -244,6 +244,7 @@ def summarise(experiment: Experiment, records: list[dict]) -> dict:
             "contacts": config.contacts,
             "law": config.law,
             "hold_object": config.hold_object,
+            "avoidance": config.avoidance,
             "max_ticks": config.max_ticks,
             "seed": experiment.seed,
             "trials_planned": experiment.trials,
@@ -262,6 +263,10 @@ def summarise(experiment: Experiment, records: list[dict]) -> dict:
                 ),
                 "initial_stats": _stats(initial),
                 "final_stats": _stats(final),
+                "initial_below": {
+                    "pi/8": sum(v is not None and v < math.pi / 8 for v in initial),
+                    "pi/4": sum(v is not None and v < math.pi / 4 for v in initial),
+                },
                 "missing_initial": sum(v is None for v in initial),
                 "missing_final": sum(v is None for v in final),
             },
@@ -671,7 +676,11 @@ def report(summary: dict, out: Path, timing: dict | None = None) -> str:
         )
     edges = summary["orientation"]["bin_edges"]
     lines.append(f"orientation bins {edges[0]:.2f}..{edges[-1]:.2f} rad, {len(edges) - 1} bins:")
-    lines.append(f"  initial {summary['orientation']['initial']}")
+    below = summary["orientation"]["initial_below"]
+    lines.append(
+        f"  initial {summary['orientation']['initial']}  (below pi/8: {below['pi/8']}, "
+        f"below pi/4: {below['pi/4']} of {summary['trials']})"
+    )
     lines.append(f"  final   {summary['orientation']['final']}")
     if timing:
         lines.append(
