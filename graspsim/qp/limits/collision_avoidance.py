@@ -72,6 +72,7 @@ class CollisionAvoidanceLimit(Limit):
         self._aabb_half = model.geom_aabb[self._world_geoms, 3:]
         self._rbound = model.geom_rbound[self._robot]
         self._fromto = np.zeros(6)
+        self._names = [model.geom(g).name for g in range(model.ngeom)]
         #: The pairs of the last call's rows and their distances (for records and tests).
         self.active_pairs: list[tuple[int, int]] = []
         self.active_distances: list[float] = []
@@ -80,10 +81,10 @@ class CollisionAvoidanceLimit(Limit):
         """Lower bounds of every pair's distance (broad phase): robot geom bounding sphere
         against the world geom's bounding box in the world frame."""
         rotation = data.geom_xmat[self._world_geoms].reshape(-1, 3, 3)
-        centre = data.geom_xpos[self._world_geoms] + np.einsum(
-            "gij,gj->gi", rotation, self._aabb_centre
+        centre = (
+            data.geom_xpos[self._world_geoms] + (rotation @ self._aabb_centre[:, :, None])[:, :, 0]
         )
-        half = np.einsum("gij,gj->gi", np.abs(rotation), self._aabb_half)
+        half = (np.abs(rotation) @ self._aabb_half[:, :, None])[:, :, 0]
         offset = np.abs(data.geom_xpos[self._robot] - centre[self._world_index])
         outside = np.maximum(offset - half[self._world_index], 0.0)
         return np.linalg.norm(outside, axis=1) - self._rbound
@@ -113,7 +114,7 @@ class CollisionAvoidanceLimit(Limit):
             rows.append(normal @ jacobian)
             gap = max(distance - self.minimum_distance, 0.0)
             bounds.append(self.gain * gap / configuration.dt)
-            names.append(f"{self.model.geom(a).name}/{self.model.geom(b).name}")
+            names.append(f"{self._names[a]}/{self._names[b]}")
             self.active_pairs.append((a, b))
             self.active_distances.append(float(distance))
         return Inequalities(np.array(rows), np.array(bounds), tuple(names))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from graspsim.qp.configuration import Configuration
@@ -44,13 +46,16 @@ class PadRollingTask(Task):
         for i, frame in enumerate(self.frames):
             placement = configuration.placement(frame)
             offset = self.contact_points[i] - placement.translation
-            direction = offset / max(float(np.linalg.norm(offset)), 1e-9)
             front = placement.rotation @ PAD_FRONT
-            axis = np.cross(front, direction)
-            sine = float(np.linalg.norm(axis))
-            stray = np.arctan2(sine, float(front @ direction)) - self.dead_band
-            if stray > 0 and sine > 1e-9:
-                rates[i] = self.gain * stray * axis / sine
+            # Scalar arithmetic on 3-vectors: numpy's cross and norm cost more than the maths.
+            ox, oy, oz = offset
+            fx, fy, fz = front
+            ax, ay, az = fy * oz - fz * oy, fz * ox - fx * oz, fx * oy - fy * ox
+            length = math.sqrt(ox * ox + oy * oy + oz * oz)
+            sine = math.sqrt(ax * ax + ay * ay + az * az)  # |s* x offset|
+            stray = math.atan2(sine, fx * ox + fy * oy + fz * oz) - self.dead_band
+            if stray > 0 and sine > 1e-9 * max(length, 1e-9):
+                rates[i] = (self.gain * stray / sine) * np.array([ax, ay, az])
         return rates
 
     def objective(self, configuration: Configuration) -> Objective:

@@ -1,0 +1,85 @@
+"""Measure how well the closed loop keeps its contacts (the figures of graspsim.contact_quality).
+
+    python -m experiments.contact_quality [--trials 4] [--seed 5] [--no-avoidance]
+
+Runs ``--trials`` two-contact trials on each of the three objects (trial seeds as in the batch
+runner: ``S * 100000 + i``) and prints, per trial and pooled over all of them, the share of
+control ticks with every virtual finger in true contact (>= 0.05 N), the share with a fingertip
+above 3x the force setpoint, the share of sliding ticks with the normal force within ±50 % of
+the setpoint and the share of moving ticks whose tangential displacement is within 20 % and 15°
+of the command. Ground truth is read for these figures only.
+"""
+
+from __future__ import annotations
+
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+
+import numpy as np
+
+from experiments.batch import trial_seed
+from experiments.cli import OneLineParser, non_negative_int, positive_int
+from graspsim.contact_quality import ContactQuality, contact_quality
+from graspsim.trial import TrialConfig, run_trial
+
+OBJECTS = ("towel_roll", "squirt_bottle", "detergent_bottle")
+
+
+def _measure(job: tuple[str, int, bool]) -> tuple[str, int, str, ContactQuality]:
+    name, seed, avoidance = job
+    config = TrialConfig(object=name, contacts=2, validate=False, avoidance=avoidance)
+    record = run_trial(config, seed)
+    quality = contact_quality(
+        record.trace, config.contacts, config.force_setpoint, 1.0 / config.control_hz
+    )
+    return name, seed, record.outcome, quality
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineParser(
+        prog="python -m experiments.contact_quality",
+        description="How well the closed loop keeps its contacts while sliding (two contacts, "
+        "towel roll and both bottles).",
+    )
+    parser.add_argument("--trials", type=positive_int, default=4, help="trials per object")
+    parser.add_argument("--seed", type=non_negative_int, default=5, help="base seed (default 5)")
+    parser.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
+    parser.add_argument("--no-avoidance", action="store_true", help="the paper's procedure")
+    args = parser.parse_args(argv)
+    jobs = [
+        (name, trial_seed(args.seed, i), not args.no_avoidance)
+        for name in OBJECTS
+        for i in range(args.trials)
+    ]
+    with ProcessPoolExecutor(args.workers) as pool:
+        results = list(pool.map(_measure, jobs))
+    print("object            seed      outcome          ticks contact  >3x   force  track")
+    weights = []
+    for name, seed, outcome, q in results:
+        print(
+            f"{name:17s} {seed:<9d} {outcome:16s} {q.ticks:5d} {q.contact_share:7.3f} "
+            f"{q.over_force_share:5.3f} {q.force_in_band:6.3f} {q.tracking_in_band:6.3f}"
+        )
+        weights.append(asdict(q))
+    ticks = np.array([w["ticks"] for w in weights], dtype=float)
+    sliding = np.array([w["sliding_pairs"] for w in weights], dtype=float)
+    tracking = np.array([w["tracking_pairs"] for w in weights], dtype=float)
+
+    def pooled(key: str, by: np.ndarray) -> float:
+        values = np.array([w[key] for w in weights], dtype=float)
+        keep = np.isfinite(values) & (by > 0)
+        return float(np.sum(values[keep] * by[keep]) / max(np.sum(by[keep]), 1))
+
+    print(
+        f"pooled over {len(results)} trials ({int(ticks.sum())} ticks): "
+        f"every virtual finger in contact {pooled('contact_share', ticks):.3f} (target >= 0.99), "
+        f"a fingertip above 3x setpoint {pooled('over_force_share', ticks):.3f} (<= 0.02), "
+        f"normal force within ±50 % {pooled('force_in_band', sliding):.3f} (>= 0.98), "
+        f"displacement within 20 %/15° {pooled('tracking_in_band', tracking):.3f} (>= 0.90)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
