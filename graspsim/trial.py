@@ -26,6 +26,8 @@ Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positio
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 
@@ -108,6 +110,11 @@ LIFT_SPEED = 0.05
 LIFT_HOLD_S = 2.0
 LIFT_MAX_SLIP_M = 0.01
 LIFT_MAX_SLIP_RAD = np.radians(10.0)
+#: The lift test adds MuJoCo's no-slip solver pass (``noslip_iterations``) to the scene's
+#: physics: a held grasp should stick as Coulomb friction would, where the regularised friction
+#: of the main solver lets a tangential load well inside the cone creep. Measured on the
+#: 58-trial towel roll (2 contacts): 46 of 55 converged grasps held with it.
+LIFT_NOSLIP_ITERATIONS = 10
 #: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
 FREE_FINGER_CLOSING = 0.25
 #: A virtual finger's member without contact opens towards this inner angle (rad) at this gain
@@ -225,6 +232,18 @@ class TrialRecord:
         """A JSON-ready dict (no per-tick contact trace; the rerun recording holds that)."""
         skip = {"trace"} if with_history else {"trace", "history"}
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
+
+
+@contextmanager
+def lift_physics(model: mujoco.MjModel) -> Iterator[None]:
+    """The lift test's solver options (``LIFT_NOSLIP_ITERATIONS``), restored afterwards (the
+    compiled scene is shared by the trials of a process)."""
+    saved = int(model.opt.noslip_iterations)
+    model.opt.noslip_iterations = LIFT_NOSLIP_ITERATIONS
+    try:
+        yield
+    finally:
+        model.opt.noslip_iterations = saved
 
 
 @lru_cache(maxsize=4)
@@ -557,7 +576,7 @@ class _Trial:
         kappa = memory.curvature_along(tracked, tangential[tracked])
         tasks = [
             ContactTrackingTask(frames, velocities, normals, kappa, self.sensor.radius),
-            NormalAdmittanceTask(frames, normals, speeds),
+            NormalAdmittanceTask(frames, normals, speeds, weight=10.0),
             PadRollingTask(frames, memory.positions[tracked], cfg.pad_roll_gain, cfg.pad_dead_band),
             self.posture,
             JointVelocityTask(self._joint_targets(memory)),
@@ -679,6 +698,10 @@ class _Trial:
             (LIFT_HEIGHT / LIFT_SPEED, up),
             (LIFT_HOLD_S, None),
         )
+        with lift_physics(self.model):
+            return self._lift(phases, zero)
+
+    def _lift(self, phases: tuple, zero: np.ndarray) -> dict:
         before = None
         start_height = self.data.xpos[self.scene.object_body][2]
         for index, (seconds, carry) in enumerate(phases):

@@ -63,7 +63,7 @@
       <equality solref="0.005 1"/>
       <default class="fingertip">
         <geom type="sphere" size="0.012" condim="4" friction="1.0 0.005 0.0001" priority="1"
-              solref="0.02 1" rgba="0.85 0.55 0.2 1"/>
+              solref="0.03 1" rgba="0.85 0.55 0.2 1"/>
         <site type="sphere" size="0.002" group="3" rgba="1 0 0 1"/>
       </default>
     </default>

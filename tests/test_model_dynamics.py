@@ -61,14 +61,17 @@ def test_tared_load_cell_equals_contact_wrench():
     palm = pin.SE3(rotation, np.array([0.55, 0.0, 0.40]))
     arm, error = arm_configuration_for_palm(kin, palm)
     assert error < 1e-4
-    # Where F3's tip will be when its inner joint reaches 0.5 rad: put the box top just there.
+    # Where F3's tip will be when its inner joint reaches 0.5 rad: put the box's face just there.
     q = np.zeros(15)
     q[:7] = arm
     q[13], q[14] = 0.5, 0.5 / 3
     kin.update(q)
-    tip_at = kin.placement(kin.frame_id("f3_tip_site")).translation
-    box_half = np.array([0.03, 0.03, 0.02])
-    model, data = box_scene(tip_at - np.array([0, 0, 0.012 + box_half[2]]), box_half)
+    tip_at = kin.placement(kin.frame_id("f3_tip_site")).translation.copy()
+    # The closing tip sweeps towards +y (and up): a tall box whose -y face is where the pad will
+    # be at 0.5 rad takes its press on that face, with no edge for the pad to ride over.
+    box_half = np.array([0.03, 0.02, 0.05])
+    centre = tip_at + np.array([0.0, 0.012 + box_half[1], 0.0])
+    model, data = box_scene(centre, box_half)
     robot = RobotIndex.from_model(model)
     data.qpos[robot.arm_qpos] = arm
     data.ctrl[robot.arm_actuators] = arm
@@ -131,14 +134,13 @@ def test_scene_stays_stable_while_hand_closes_on_object(name):
     assert place_palm(scene, kinematics, palm) < 1e-4
     model, data = scene.model, scene.data
     data.ctrl[scene.robot.hand_actuators] = [0.0, 1.2, 1.2, 1.2]
+    tips = set()  # fingertips that touched the object (a full squeeze may slide them off it)
     for _ in range(round(10.0 / model.opt.timestep)):
         mujoco.mj_step(model, data)
+        for c in range(data.ncon):
+            pair = data.contact.geom[c]
+            if scene.object_body in model.geom_bodyid[pair]:
+                tips |= {int(g) for g in pair if g in scene.robot.tip_geoms}
     assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
     assert np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))
-    on_object = [
-        set(data.contact.geom[c])
-        for c in range(data.ncon)
-        if scene.object_body in model.geom_bodyid[data.contact.geom[c]]
-    ]
-    tips = {g for pair in on_object for g in pair if g in scene.robot.tip_geoms}
     assert tips, "the closing hand should touch the object with a fingertip"
