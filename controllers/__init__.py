@@ -18,7 +18,8 @@ from controllers.force_closure import (
 )
 from controllers.force_law import force_law
 from controllers.frames import common_tangent_frames, rotate_basis, tangent_basis
-from controllers.laws import LAWS, Law
+from controllers.law_spec import LawSpec
+from controllers.laws import LAW_SPECS, LAWS, Law
 from controllers.moment_law import moment_law
 from controllers.null_space_law import null_space_law
 from controllers.opposition import escape_velocities, is_parallel_opposition, with_escape
@@ -30,10 +31,12 @@ from controllers.virtual_fingers import distribute_velocities, virtual_contacts
 
 __all__ = [
     "LAWS",
+    "LAW_SPECS",
     "Capsule",
     "Contacts",
     "Ellipsoid",
     "Law",
+    "LawSpec",
     "Sphere",
     "Superellipsoid",
     "Surface",

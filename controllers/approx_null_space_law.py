@@ -7,6 +7,7 @@ import numpy as np
 from controllers._linalg import Array, tangential
 from controllers._terms import force_term, moment_term
 from controllers.contacts import Contacts
+from controllers.law_spec import LawSpec
 from controllers.opposition import with_escape
 
 #: Default damping λ of the projector (see :func:`approx_null_space_law`).
@@ -92,3 +93,6 @@ def approx_null_space_law(
     _, y = moment_term(contacts)
     v = v_f + ns_projector_apply(contacts.normals, y, damping, rcond)
     return with_escape(contacts, v, escape)
+
+
+SPEC = LawSpec("approx_null_space", "eq. 25", approx_null_space_law)

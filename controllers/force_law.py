@@ -5,6 +5,7 @@ from __future__ import annotations
 from controllers._linalg import Array
 from controllers._terms import force_term
 from controllers.contacts import Contacts
+from controllers.law_spec import LawSpec
 from controllers.opposition import with_escape
 
 
@@ -18,3 +19,6 @@ def force_law(contacts: Contacts, *, escape: bool = True) -> Array:
     """
     _, v = force_term(contacts)
     return with_escape(contacts, v, escape)
+
+
+SPEC = LawSpec("force", "eq. 3", force_law)

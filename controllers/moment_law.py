@@ -5,6 +5,7 @@ from __future__ import annotations
 from controllers._linalg import Array
 from controllers._terms import moment_term
 from controllers.contacts import Contacts
+from controllers.law_spec import LawSpec
 from controllers.opposition import with_escape
 
 
@@ -17,3 +18,6 @@ def moment_law(contacts: Contacts, *, escape: bool = True) -> Array:
     """
     _, v = moment_term(contacts)
     return with_escape(contacts, v, escape)
+
+
+SPEC = LawSpec("moment", "eq. 6", moment_law)

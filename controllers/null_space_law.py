@@ -7,6 +7,7 @@ import numpy as np
 from controllers._linalg import Array, tangential
 from controllers._terms import force_term, moment_term
 from controllers.contacts import Contacts
+from controllers.law_spec import LawSpec
 from controllers.opposition import with_escape
 
 #: Below this |fᵀĴ_f K| the projector is the identity, as N(0) = I in the paper.
@@ -40,3 +41,6 @@ def null_space_law(contacts: Contacts, *, escape: bool = True, grad_tol: float =
     coef = np.where(active, gy / np.where(active, gg, 1.0), 0.0)
     v = v_f + (y - coef * g)
     return with_escape(contacts, v, escape)
+
+
+SPEC = LawSpec("null_space", "eq. 7", null_space_law, needs_curvature=True)

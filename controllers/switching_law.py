@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 from controllers._linalg import Array, rowdot
 from controllers._terms import force_term, moment_term
 from controllers.contacts import Contacts
+from controllers.law_spec import LawSpec
 from controllers.opposition import with_escape
 
 #: Default switching threshold on |f| (dimensionless: f is a sum of unit normals).
@@ -27,3 +30,24 @@ def switching_law(contacts: Contacts, *, beta: float = BETA, escape: bool = True
         on = rowdot(f, f) <= beta * beta
         v = v_f + on[..., None, None] * v_m
     return with_escape(contacts, v, escape)
+
+
+#: On sensed contacts |f| rarely falls below the kinematic default of 1e-3 (the normals carry
+#: sensing noise of about a degree), so the moment term would never switch on; a closed loop
+#: runs eq. (18) with β = 0.05, the trial's convergence tolerance on |f|.
+CLOSED_LOOP_BETA = 0.05
+
+
+def _phase(contacts: Contacts, params) -> str:
+    f, _ = force_term(contacts)
+    beta = float(params.get("beta", BETA))
+    return "switching: force + moment" if float(f @ f) <= beta * beta else "switching: force"
+
+
+SPEC = LawSpec(
+    "switching",
+    "eq. 18",
+    switching_law,
+    closed_loop_params=MappingProxyType({"beta": CLOSED_LOOP_BETA}),
+    phase=_phase,
+)

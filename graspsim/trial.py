@@ -26,7 +26,7 @@ Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positio
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
@@ -35,10 +35,9 @@ import mujoco
 import numpy as np
 
 from controllers import (
+    LAW_SPECS,
     LAWS,
-    Contacts,
     distribute_velocities,
-    is_parallel_opposition,
 )
 from graspsim.contact_memory import ContactMemory
 from graspsim.contact_sensing import ContactSensor, SensedContacts
@@ -84,8 +83,6 @@ OUTCOMES = (
     "unstable",
 )
 N_ARM = len(ARM_JOINTS)
-#: Laws that need the object's curvature and get it from its analytic model (oracle curvature).
-ORACLE_CURVATURE_LAWS = frozenset({"null_space"})
 #: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
 HAND_VELOCITY_LIMIT = 1.5
@@ -225,13 +222,56 @@ class TrialRecord:
             wall_s=wall_s,
             reason=reason,
             avoidance=config.avoidance,
-            oracle_curvature=config.law in ORACLE_CURVATURE_LAWS,
+            oracle_curvature=LAW_SPECS[config.law].needs_curvature,
         )
 
     def to_json(self, with_history: bool = True) -> dict:
         """A JSON-ready dict (no per-tick contact trace; the rerun recording holds that)."""
         skip = {"trace"} if with_history else {"trace", "history"}
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
+
+
+@dataclass(frozen=True)
+class Tick:
+    """What one control tick did, handed to the trial's observers (benchmark, recorders).
+
+    Attributes:
+        index: control tick, from 1.
+        sensed: the fingertip cells' contacts the tick acted on.
+        commanded: ``(3, 3)`` tangential contact velocities the law asked for (world, m/s).
+        mode: what the law was doing (its spec's ``mode``), or "no contact".
+        qp_path: the solver path of the tick ("unconstrained", "box" or "osqp").
+        avoidance_rows: collision rows held at their bound.
+        ctrl_before: the servo commands at the tick's start.
+        setpoint: the command the tick ramped to over its ``substeps`` physics steps
+            (``ctrl += (setpoint - ctrl_before) / substeps`` before each ``mj_step``).
+        substeps: physics steps per control tick.
+        seconds: wall time of the tick's parts: "sensing" (cells, contact grouping), "law",
+            "qp" (hybrid layer), "physics" (the mj_step calls) and "tick" (all of it, outcome
+            checks and the record included, observers excluded).
+    """
+
+    index: int
+    sensed: SensedContacts
+    commanded: np.ndarray
+    mode: str
+    qp_path: str
+    avoidance_rows: int
+    ctrl_before: np.ndarray
+    setpoint: np.ndarray
+    substeps: int
+    seconds: dict[str, float]
+
+
+class TrialObserver:
+    """Watches a trial without changing it: ``run_trial(config, seed, observers=[...])``.
+    Subclasses override what they need (dm_control-style hooks around the loop)."""
+
+    def control_started(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """Called once, with the state the first control tick starts from."""
+
+    def tick(self, tick: Tick) -> None:
+        """Called after every control tick."""
 
 
 @contextmanager
@@ -254,8 +294,11 @@ def _scene_for(object_name: str) -> Scene:
 class _Trial:
     """The state of one running trial; :func:`run_trial` is its only user."""
 
-    def __init__(self, config: TrialConfig, seed: int) -> None:
+    def __init__(
+        self, config: TrialConfig, seed: int, observers: Sequence[TrialObserver] = ()
+    ) -> None:
         self.config = config
+        self.observers = tuple(observers)
         self.seed = seed
         # Separate streams: switching the noise off must not change the pre-grasp draws.
         self.rng, noise_rng = np.random.default_rng(seed).spawn(2)
@@ -282,13 +325,11 @@ class _Trial:
         self.trace: list[dict] = []
         self._ray_geom = np.zeros(1, dtype=np.int32)
         self.contact_memory = ContactMemory(len(FINGERS), config.memory_ticks)
-        # Eq. 7 needs curvature; docs/design.md allows the object's analytic one, labelled as such.
-        self.oracle_curvature = config.law in ORACLE_CURVATURE_LAWS
-        # The switching law's β (eq. 18) defaults to the convergence tolerance on |f|: with
-        # sensed normals |f| rarely falls below the library's kinematic default of 1e-3.
-        self.law_params = dict(config.law_params)
-        if config.law == "switching":
-            self.law_params.setdefault("beta", config.f_tolerance)
+        # A law that needs curvature (eq. 7) gets the object's analytic one, labelled as such
+        # (docs/design.md); its spec also says with which parameters to run it on sensed contacts.
+        self.law = LAW_SPECS[config.law]
+        self.oracle_curvature = self.law.needs_curvature
+        self.law_params = {**self.law.closed_loop_params, **config.law_params}
         self.reason = ""
 
     def _build_hybrid_layer(self) -> None:
@@ -337,6 +378,7 @@ class _Trial:
         self.damping = DampingTask()
         self.q_target = np.zeros(n)
         self.q_velocity = np.zeros(n)
+        self.setpoint = np.zeros(n)
         self.qp_path = "unconstrained"
         self.avoidance_rows = 0
 
@@ -460,7 +502,7 @@ class _Trial:
     def control(self) -> tuple[str, int, float]:
         """Run the law until an outcome; returns (outcome, ticks, grasp size)."""
         cfg = self.config
-        law = LAWS[cfg.law]
+        law = self.law.law
         sensed = self.sensor.read(self.data)
         start = grasp_contacts(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0)
         if start is None:
@@ -469,7 +511,11 @@ class _Trial:
         size = max(float(np.max(np.linalg.norm(pos0[:, None] - pos0[None], axis=-1))), 1e-3)
         converged_for = lost_for = at_limit_for = blocked_for = 0
         blocked_from = np.inf
+        clock = time.perf_counter
+        for observer in self.observers:
+            observer.control_started(self.model, self.data)
         for tick in range(1, cfg.max_ticks + 1):
+            started = clock()
             sensed = self.sensor.read(self.data)
             operators = (
                 oracle_shape_operators(self.scene, sensed.positions, sensed.normals)
@@ -486,10 +532,11 @@ class _Trial:
             else:
                 lost_for = 0
             eps_f_now, eps_m_now = grasp.residuals() if grasp else (np.nan, np.nan)
+            sensed_at = clock()
             velocities = np.zeros((len(FINGERS), 3))
             mode = "no contact"
             if grasp is not None:
-                mode = self._mode(grasp.virtual, eps_f_now)
+                mode = self.law.mode(grasp.virtual, self.law_params)
                 speed = cfg.speed_gain * law(grasp.virtual, **self.law_params)
                 # One factor for all contacts keeps the law's direction in contact space.
                 fastest = float(np.max(np.linalg.norm(speed, axis=1)))
@@ -497,52 +544,69 @@ class _Trial:
                 velocities[grasp.fingers] = distribute_velocities(
                     speed, grasp.groups, grasp.physical, project=True
                 )
+            law_at = clock()
             self._track(sensed, velocities)
+            qp_at = clock()
+            ctrl_before = self.data.ctrl.copy() if self.observers else None
             self._physics_ticks(1)
+            physics_at = clock()
             self._record(sensed, velocities, eps_f_now, eps_m_now, size, mode)
+            outcome = ""
             if self._unstable():
-                return "unstable", tick, size
-            hits = collisions(self.scene)
-            if hits.palm_object or hits.robot_table:
+                outcome = "unstable"
+            elif (hits := collisions(self.scene)).palm_object or hits.robot_table:
                 self.reason = ", ".join(hits.culprits)
-                return ("palm_collision" if hits.palm_object else "table_collision"), tick, size
+                outcome = "palm_collision" if hits.palm_object else "table_collision"
             converged = (
                 grasp is not None
                 and np.sqrt(2 * eps_f_now) < cfg.f_tolerance
                 and np.sqrt(2 * eps_m_now) < cfg.m_tolerance
             )
             converged_for = converged_for + 1 if converged else 0
-            if converged_for >= cfg.converge_ticks:
-                return "converged", tick, size
+            if not outcome and converged_for >= cfg.converge_ticks:
+                outcome = "converged"
             at_limit_for = at_limit_for + 1 if self.joint_limit.at_limit(self.q_target) else 0
-            if at_limit_for >= cfg.limit_ticks:
-                return "joint_limit", tick, size
+            if not outcome and at_limit_for >= cfg.limit_ticks:
+                outcome = "joint_limit"
             # Blocked: the avoidance holds the motion and the residual does not fall.
             value = eps_f_now + eps_m_now if grasp is not None else np.inf
             if self.avoidance_rows:
                 blocked_for += 1
                 blocked_from = value if blocked_for == 1 else blocked_from
                 if blocked_for >= BLOCKED_TICKS:
-                    if value > (1.0 - BLOCKED_PROGRESS) * blocked_from:
+                    if not outcome and value > (1.0 - BLOCKED_PROGRESS) * blocked_from:
                         self.reason = ", ".join(self.avoidance_names())
-                        return "blocked", tick, size
+                        outcome = "blocked"
                     blocked_for = 0
             else:
                 blocked_for = 0
+            if self.observers:
+                seconds = {
+                    "sensing": sensed_at - started,
+                    "law": law_at - sensed_at,
+                    "qp": qp_at - law_at,
+                    "physics": physics_at - qp_at,
+                    "tick": clock() - started,
+                }
+                self._notify(
+                    Tick(
+                        tick,
+                        sensed,
+                        velocities,
+                        mode,
+                        self.qp_path,
+                        self.avoidance_rows,
+                        ctrl_before,
+                        self.setpoint.copy(),
+                        self.substeps,
+                        seconds,
+                    )
+                )
+            if outcome:
+                return outcome, tick, size
         return "timeout", cfg.max_ticks, size
 
     # -- per tick -------------------------------------------------------------------------------
-
-    def _mode(self, virtual: Contacts, eps_f_now: float) -> str:
-        """What the law is doing: escaping parallel opposition (eq. 5), or for the switching law
-        whether the moment term is on (eq. 18, |f| <= β), else the law's own name."""
-        params = self.law_params
-        if params.get("escape", True) and is_parallel_opposition(virtual):
-            return "escape (eq. 5)"
-        if self.config.law == "switching":
-            beta = params["beta"]
-            return "switching: force + moment" if 2 * eps_f_now <= beta**2 else "switching: force"
-        return self.config.law
 
     def _track(
         self,
@@ -589,6 +653,10 @@ class _Trial:
         self.qp_path = solution.path
         self.avoidance_rows = solution.active_rows
 
+    def _notify(self, tick: Tick) -> None:
+        for observer in self.observers:
+            observer.tick(tick)
+
     def avoidance_names(self) -> list[str]:
         """The pairs the collision avoidance held on the last tick ("robot geom/world geom")."""
         if self.avoidance is None:
@@ -631,6 +699,7 @@ class _Trial:
             self.joint_limit.lower,
             self.joint_limit.upper,
         )
+        self.setpoint = setpoint
         for _ in range(ticks):
             increment = (setpoint - data.ctrl) / self.substeps
             for _ in range(self.substeps):
@@ -751,10 +820,13 @@ class _Trial:
         return contacts
 
 
-def run_trial(config: TrialConfig, seed: int) -> TrialRecord:
-    """Run one trial; the same (config, seed) gives the same record (wall time aside)."""
+def run_trial(
+    config: TrialConfig, seed: int, observers: Sequence[TrialObserver] = ()
+) -> TrialRecord:
+    """Run one trial; the same (config, seed) gives the same record (wall time aside).
+    ``observers`` (:class:`TrialObserver`) see the control phase start and every tick."""
     wall = time.perf_counter()
-    trial = _Trial(config, seed)
+    trial = _Trial(config, seed, observers)
     outcome, ticks, size = "", 0, float("nan")
     orientation_initial = float("nan")
     initial_contacts: list[dict] = []

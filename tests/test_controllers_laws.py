@@ -228,3 +228,23 @@ def test_parallel_opposition_detection_and_escape():
     assert not is_parallel_opposition(
         Contacts([[0, 0, 1.0], [0, 0, -1.0]], [[0, 0, 1.0], [0, 0, -1]])
     )
+
+
+def test_laws_describe_themselves():
+    from controllers import LAW_SPECS
+
+    assert sorted(LAW_SPECS) == NAMES
+    assert [n for n in NAMES if LAW_SPECS[n].needs_curvature] == ["null_space"]
+    assert LAW_SPECS["switching"].closed_loop_params == {"beta": 0.05}
+    flat = Contacts([[0.2, 0.1, 1.0], [-0.1, 0.0, 1.0]], [[0, 0, 1.0], [0, 0, 1.0]])
+    for name in NAMES:
+        assert LAW_SPECS[name].mode(flat, {}) == "escape (eq. 5)"
+        assert LAW_SPECS[name].mode(flat, {"escape": False}) != "escape (eq. 5)"
+    # |f| = 0.1: the switching law's moment term is on only for β >= 0.1 (eq. 18).
+    tilt = np.array([np.sin(0.1), 0.0, np.cos(0.1)])
+    almost = Contacts([[0, 0, 1.0], [0, 0, -1.0]], [[0, 0, 1.0], -tilt])
+    fnorm = np.linalg.norm(almost.normals.sum(axis=0))
+    switching = LAW_SPECS["switching"]
+    assert switching.mode(almost, {"beta": 1.01 * fnorm}) == "switching: force + moment"
+    assert switching.mode(almost, {"beta": 0.99 * fnorm}) == "switching: force"
+    assert LAW_SPECS["approx_null_space"].mode(almost, {}) == "approx_null_space"
