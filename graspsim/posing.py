@@ -3,14 +3,23 @@ them (IK on the robot's own Pinocchio model)."""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
 from graspsim.kinematics import RobotKinematics
 from graspsim.model_files import object_spec
+from graspsim.robot_index import FINGERS
 from graspsim.scene import HOME_ARM_QPOS, Scene
 
 PALM_SITE = "bhand_palm_site"
+#: The body whose subtree moves rigidly with the palm while the hand is open (wrist flange on).
+HAND_ROOT_BODY = "wam_link7"
+#: Distances beyond this (m) are not resolved by :class:`OpenHandModel`.
+CLEARANCE_DISTMAX = 0.2
+#: Inner joint angles (rad) at which :meth:`OpenHandModel.closing_touch` previews the close; the
+#: pads of straight fingers meet on the palm axis near 0.7 rad.
+CLOSING_PREVIEW = np.linspace(0.0, 1.2, 25)
 
 
 def look_at_rotation(approach: np.ndarray, roll: float = 0.0) -> np.ndarray:
@@ -75,3 +84,106 @@ def palm_over_object(scene: Scene, kinematics: RobotKinematics, tip_depth: float
         look_at_rotation(np.array([0.0, 0.0, -1.0])),
         np.array([*scene.config.object_xy, height]),
     )
+
+
+class OpenHandModel:
+    """The open hand against the object's model: clearance and a preview of the guarded close.
+
+    A planner's queries on the scene's model with the object at its resting pose (as vision
+    would know it), not the simulation: the geoms of the wrist and the hand (the subtree of
+    :data:`HAND_ROOT_BODY`, rigid while the fingers are open at ``spread``) are posed from a palm
+    pose on a private ``MjData``, and ``mj_geomDistance`` measures them against the object's and
+    the table's geoms. The arm below the wrist is not posed (no IK here); the trial checks it
+    after IK.
+    """
+
+    def __init__(self, scene: Scene, spread: float) -> None:
+        model = scene.model
+        self._model = model
+        self._data = mujoco.MjData(model)
+        root = model.body(HAND_ROOT_BODY).id
+        hand_body = np.array([_descends(model, body, root) for body in range(model.nbody)])
+        robot = scene.robot
+        self._hand = np.flatnonzero(robot.robot_geom_mask & hand_body[model.geom_bodyid])
+        self._object = scene.object_geoms
+        self._others = np.r_[scene.object_geoms, scene.table_geoms]
+        # Per finger: its moving geoms (links and pad), the pad first.
+        self._fingers = []
+        for finger in FINGERS:
+            first = model.body(f"{finger}_proximal").id
+            moving = [g for g in self._hand if _descends(model, model.geom_bodyid[g], first)]
+            pad = model.geom(f"{finger}_tip_pad").id
+            self._fingers.append(np.array([pad] + [g for g in moving if g != pad]))
+        self._moving = np.concatenate(self._fingers)
+        self._rotations, self._positions = [], []
+        for inner in CLOSING_PREVIEW:
+            rotation, position = self._local_poses(scene, spread, inner)
+            self._rotations.append(rotation)
+            self._positions.append(position)
+
+    def _local_poses(
+        self, scene: Scene, spread: float, inner: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Poses of the hand's geoms in the palm site frame with the inner joints at ``inner``."""
+        model, data = self._model, self._data
+        mujoco.mj_resetData(model, data)
+        hand = scene.robot.hand_qpos
+        data.qpos[hand[[0, 3]]] = spread
+        data.qpos[hand[[1, 4, 6]]] = inner
+        data.qpos[hand[[2, 5, 7]]] = inner / 3.0
+        mujoco.mj_kinematics(model, data)
+        site = model.site(PALM_SITE).id
+        palm_rotation = data.site_xmat[site].reshape(3, 3)
+        palm_position = data.site_xpos[site]
+        rotation = palm_rotation.T @ data.geom_xmat[self._hand].reshape(-1, 3, 3)
+        position = (data.geom_xpos[self._hand] - palm_position) @ palm_rotation
+        return rotation, position
+
+    def _pose(self, palm: pin.SE3, step: int) -> None:
+        data = self._data
+        rotation, position = palm.rotation, palm.translation
+        data.geom_xmat[self._hand] = (rotation @ self._rotations[step]).reshape(-1, 9)
+        data.geom_xpos[self._hand] = position + self._positions[step] @ rotation.T
+
+    def _distance(self, geoms: np.ndarray, others: np.ndarray) -> float:
+        return min(
+            mujoco.mj_geomDistance(self._model, self._data, int(g), int(o), CLEARANCE_DISTMAX, None)
+            for g in geoms
+            for o in others
+        )
+
+    def clearance(self, palm: pin.SE3) -> float:
+        """Smallest signed distance (m, negative when overlapping) of the open hand at ``palm``
+        to the object and the table, capped at :data:`CLEARANCE_DISTMAX`."""
+        self._pose(palm, 0)
+        return self._distance(self._hand, self._others)
+
+    def closing_touch(self, palm: pin.SE3) -> np.ndarray:
+        """Per finger (FINGERS order), the inner angle of :data:`CLOSING_PREVIEW` at which its pad
+        first meets the object as all fingers close together from ``palm``, or ``inf`` when it
+        does not within the preview or one of its links (or the pad, the table) gets there
+        first."""
+        touch = np.full(len(FINGERS), np.inf)
+        open_fingers = list(range(len(FINGERS)))
+        for step in range(1, len(CLOSING_PREVIEW)):
+            self._pose(palm, step)
+            for finger in list(open_fingers):
+                geoms = self._fingers[finger]
+                pad_hit = self._distance(geoms[:1], self._object) <= 0.0
+                blocked = self._distance(geoms[1:], self._others) <= 0.0 or (
+                    self._distance(geoms[:1], self._others) <= 0.0 and not pad_hit
+                )
+                if pad_hit or blocked:
+                    open_fingers.remove(finger)
+                    if pad_hit and not blocked:
+                        touch[finger] = CLOSING_PREVIEW[step]
+            if not open_fingers:
+                break
+        return touch
+
+
+def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    """Whether ``body`` is ``ancestor`` or lies in its subtree."""
+    while body not in (0, ancestor):
+        body = model.body_parentid[body]
+    return body == ancestor
