@@ -49,8 +49,8 @@ from graspsim.load_cell_noise import LoadCellNoise
 from graspsim.model_files import object_spec
 from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.orientation import hand_orientation
-from graspsim.posing import arm_configuration_for_palm
-from graspsim.pregrasp import sample_pregrasp
+from graspsim.posing import OpenHandModel, arm_configuration_for_palm
+from graspsim.pregrasp import PRESHAPE_SPREAD, draw_line_angle, sample_pregrasp
 from graspsim.robot_index import FINGERS
 from graspsim.scene import Scene, SceneConfig, build_scene
 from graspsim.validation import grasp_epsilon, pose_in_palm, relative_motion
@@ -72,6 +72,8 @@ ORACLE_CURVATURE_LAWS = frozenset({"null_space"})
 ARM_VELOCITY_LIMIT = 1.0
 HAND_VELOCITY_LIMIT = 1.5
 PREGRASP_DRAWS = 100
+#: Two contacts: pre-grasp placements (IK and collision checks) tried for one contact-line angle.
+LINE_ANGLE_DRAWS = 25
 #: Geom groups the aiming ray sees: 0 (objects); the robot's geoms are group 2 and static geoms
 #: (table, floor) are excluded by the ray call.
 OBJECT_GEOM_GROUPS = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
@@ -247,7 +249,15 @@ class _Trial:
         obj = object_spec(cfg.object)
         centre = np.array([*scene.config.object_xy, scene.config.table_pos[2] + obj.half_height])
         data, robot = self.data, self.robot
+        hand_model = OpenHandModel(scene, PRESHAPE_SPREAD[cfg.contacts])
+        line_angle, placements = None, 0
         for _ in range(PREGRASP_DRAWS):
+            # Two contacts: the start's contact-line angle is the experiment's variable (Fig. 4a).
+            # It is kept over up to LINE_ANGLE_DRAWS placements, so that angles that are harder to
+            # reach are not under-represented, and drawn anew when no placement fits it at all.
+            if cfg.contacts == 2 and (line_angle is None or placements == LINE_ANGLE_DRAWS):
+                line_angle, placements = draw_line_angle(self.rng), 0
+            placements += 1
             pre = sample_pregrasp(
                 self.rng,
                 obj,
@@ -255,8 +265,11 @@ class _Trial:
                 cfg.contacts,
                 np.asarray(scene.config.base_pos[:2]),
                 self._object_surface_distance,
+                hand_model,
+                line_angle,
             )
             if pre is None:
+                line_angle = None
                 continue
             hand = np.zeros(8)
             hand[[0, 3]] = pre.spread
