@@ -115,6 +115,7 @@ class OpenHandModel:
             pad = model.geom(f"{finger}_tip_pad").id
             self._fingers.append(np.array([pad] + [g for g in moving if g != pad]))
         self._moving = np.concatenate(self._fingers)
+        self._rigid = np.setdiff1d(self._hand, self._moving)
         self._rotations, self._positions = [], []
         for inner in CLOSING_PREVIEW:
             rotation, position = self._local_poses(scene, spread, inner)
@@ -157,6 +158,12 @@ class OpenHandModel:
         to the object and the table, capped at :data:`CLEARANCE_DISTMAX`."""
         self._pose(palm, 0)
         return self._distance(self._hand, self._others)
+
+    def palm_clearance(self, palm: pin.SE3) -> float:
+        """Like :meth:`clearance`, for the palm, the knuckles and the wrist only (no fingers),
+        to the object only."""
+        self._pose(palm, 0)
+        return self._distance(self._rigid, self._object)
 
     def closing_touch(self, palm: pin.SE3) -> np.ndarray:
         """Per finger (FINGERS order), the inner angle of :data:`CLOSING_PREVIEW` at which its pad

@@ -65,6 +65,12 @@ MIN_CLEARANCE = 0.002
 MAX_CLEARANCE = 0.01
 BACK_OFF_STEP = 0.002
 MAX_BACK_OFF = 0.15
+#: Along its normal the palm stays at least this far from the object (m), so that the fingertip
+#: ends reach at most 5 cm past the surface the palm faces and the palm keeps room while the
+#: contacts move.
+MIN_STANDOFF = FINGERTIP_END - 0.05
+#: The palm, knuckles and wrist keep at least this far from the object (m), for the same reason.
+MIN_PALM_CLEARANCE = 0.03
 
 #: ``surface_distance(start, direction)``: ray distance to the object's surface, None on a miss.
 SurfaceDistance = Callable[[np.ndarray, np.ndarray], "float | None"]
@@ -76,6 +82,10 @@ class HandModel(Protocol):
 
     def clearance(self, palm: pin.SE3) -> float:
         """Signed distance of the open hand at ``palm`` to the object and the table."""
+        ...
+
+    def palm_clearance(self, palm: pin.SE3) -> float:
+        """Signed distance of the palm, knuckles and wrist (no fingers) to the object."""
         ...
 
     def closing_touch(self, palm: pin.SE3) -> np.ndarray:
@@ -152,9 +162,11 @@ def _two_contact_pregrasp(
     the object. The aim is the midpoint of a chord of the object along ``line`` through a random
     point of the object, the chord between MIN_SPAN and MAX_SPAN long so that the open pads can
     straddle it; the pads' centres start level with it or up to MAX_TIP_DEPTH beyond, and the
-    hand is then backed off along the approach until it clears the object and the table. The
-    placement is kept if the previewed close brings a pad of each virtual finger onto the object
-    before its links touch anything; otherwise another chord is drawn, up to AIM_DRAWS times.
+    hand is then backed off along the approach until it clears the object and the table; the palm
+    must keep MIN_STANDOFF along its normal from the object, and the palm, knuckles and wrist
+    MIN_PALM_CLEARANCE from it (room for the moving contacts). The placement is kept if the
+    previewed close brings a pad of each virtual finger onto the object before its links touch
+    anything; otherwise another chord is drawn, up to AIM_DRAWS times.
     """
     elevation = rng.uniform(0.0, min(angle, MAX_ELEVATION))
     horizontal = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
@@ -188,7 +200,11 @@ def _two_contact_pregrasp(
         palm = pin.SE3(rotation, middle + shift - (FINGERTIP_REACH - depth) * approach)
         margin = rng.uniform(MIN_CLEARANCE, MAX_CLEARANCE)
         palm = _backed_off(palm, approach, margin, hand)
-        if palm is not None and _both_ends_touched(palm, hand):
+        if palm is None or _standoff(palm, surface_distance) < MIN_STANDOFF:
+            continue
+        if hand is not None and hand.palm_clearance(palm) < MIN_PALM_CLEARANCE:
+            continue
+        if _both_ends_touched(palm, hand):
             return PreGrasp(palm, PRESHAPE_SPREAD[2], approach, line)
     return None
 
@@ -211,6 +227,14 @@ def _backed_off(
         palm = pin.SE3(palm.rotation, palm.translation - step * approach)
         clearance = hand.clearance(palm)
     return palm
+
+
+def _standoff(palm: pin.SE3, surface_distance: SurfaceDistance | None) -> float:
+    """Distance from the palm along its normal to the object (inf if it misses or unknown)."""
+    if surface_distance is None:
+        return np.inf
+    hit = surface_distance(palm.translation, palm.rotation[:, 2])
+    return np.inf if hit is None else float(hit)
 
 
 def _both_ends_touched(palm: pin.SE3, hand: HandModel | None) -> bool:

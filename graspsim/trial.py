@@ -71,9 +71,9 @@ ORACLE_CURVATURE_LAWS = frozenset({"null_space"})
 #: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
 HAND_VELOCITY_LIMIT = 1.5
-PREGRASP_DRAWS = 100
-#: Two contacts: pre-grasp placements (IK and collision checks) tried for one contact-line angle.
-LINE_ANGLE_DRAWS = 25
+PREGRASP_DRAWS = 200
+#: Two contacts: pre-grasp draws that share one drawn contact-line angle.
+LINE_ANGLE_DRAWS = 50
 #: Geom groups the aiming ray sees: 0 (objects); the robot's geoms are group 2 and static geoms
 #: (table, floor) are excluded by the ray call.
 OBJECT_GEOM_GROUPS = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
@@ -250,14 +250,13 @@ class _Trial:
         centre = np.array([*scene.config.object_xy, scene.config.table_pos[2] + obj.half_height])
         data, robot = self.data, self.robot
         hand_model = OpenHandModel(scene, PRESHAPE_SPREAD[cfg.contacts])
-        line_angle, placements = None, 0
-        for _ in range(PREGRASP_DRAWS):
+        line_angle = None
+        for draw in range(PREGRASP_DRAWS):
             # Two contacts: the start's contact-line angle is the experiment's variable (Fig. 4a).
-            # It is kept over up to LINE_ANGLE_DRAWS placements, so that angles that are harder to
-            # reach are not under-represented, and drawn anew when no placement fits it at all.
-            if cfg.contacts == 2 and (line_angle is None or placements == LINE_ANGLE_DRAWS):
-                line_angle, placements = draw_line_angle(self.rng), 0
-            placements += 1
+            # It is kept over LINE_ANGLE_DRAWS draws, so that angles that are harder to place and
+            # reach are not under-represented.
+            if cfg.contacts == 2 and draw % LINE_ANGLE_DRAWS == 0:
+                line_angle = draw_line_angle(self.rng)
             pre = sample_pregrasp(
                 self.rng,
                 obj,
@@ -269,7 +268,6 @@ class _Trial:
                 line_angle,
             )
             if pre is None:
-                line_angle = None
                 continue
             hand = np.zeros(8)
             hand[[0, 3]] = pre.spread
