@@ -48,8 +48,8 @@ from graspsim.load_cell_noise import LoadCellNoise
 from graspsim.model_files import object_spec
 from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.orientation import hand_orientation
-from graspsim.posing import arm_configuration_for_palm
-from graspsim.pregrasp import sample_pregrasp
+from graspsim.posing import OpenHandModel, arm_configuration_for_palm
+from graspsim.pregrasp import PRESHAPE_SPREAD, draw_line_angle, sample_pregrasp
 from graspsim.qp import Configuration, QPSolver
 from graspsim.qp.limits import (
     CollisionAvoidanceLimit,
@@ -86,7 +86,9 @@ N_ARM = len(ARM_JOINTS)
 #: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
 HAND_VELOCITY_LIMIT = 1.5
-PREGRASP_DRAWS = 100
+PREGRASP_DRAWS = 200
+#: Two contacts: pre-grasp draws that share one drawn contact-line angle.
+LINE_ANGLE_DRAWS = 50
 #: Geom groups the aiming ray sees: 0 (objects); the robot's geoms are group 2 and static geoms
 #: (table, floor) are excluded by the ray call.
 OBJECT_GEOM_GROUPS = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
@@ -390,7 +392,14 @@ class _Trial:
         obj = object_spec(cfg.object)
         centre = np.array([*scene.config.object_xy, scene.config.table_pos[2] + obj.half_height])
         data, robot = self.data, self.robot
-        for _ in range(PREGRASP_DRAWS):
+        hand_model = OpenHandModel(scene, PRESHAPE_SPREAD[cfg.contacts])
+        line_angle = None
+        for draw in range(PREGRASP_DRAWS):
+            # Two contacts: the start's contact-line angle is the experiment's variable (Fig. 4a).
+            # It is kept over LINE_ANGLE_DRAWS draws, so that angles that are harder to place and
+            # reach are not under-represented.
+            if cfg.contacts == 2 and draw % LINE_ANGLE_DRAWS == 0:
+                line_angle = draw_line_angle(self.rng)
             pre = sample_pregrasp(
                 self.rng,
                 obj,
@@ -398,6 +407,8 @@ class _Trial:
                 cfg.contacts,
                 np.asarray(scene.config.base_pos[:2]),
                 self._object_surface_distance,
+                hand_model,
+                line_angle,
             )
             if pre is None:
                 continue
