@@ -1,8 +1,9 @@
 """Headless regression of the experiments' final orientation histograms, and the paper's shape.
 
 Reduced runs: seeds 0..9 of each experiment (towel roll with 2 and 3 contacts, squirt and
-detergent bottles; approx_null_space, the object held, default timeout), two worker processes,
-no figures; about 25 s in all on two cores.
+detergent bottles; approx_null_space, the object held, default timeout), under both procedures
+(collision avoidance on, the default, and ``--no-avoidance``, the paper's), two worker processes,
+no figures.
 
 Reference: ``tests/reference/<experiment>.json``, regenerated with
 
@@ -13,7 +14,8 @@ after a deliberate change of the trial (commit the new files with that change).
 Tolerance: the same seed gives the same record on the same machine, so the histograms normally
 match exactly; across machines floating-point differences may tip a trial over a bin edge or into
 another outcome, so each histogram and the outcome counts may differ from the reference by at
-most one trial moved (L1 distance <= 2).
+most one trial moved (L1 distance <= 2). In the same spirit the per-seed records may differ
+from the reference's in at most one seed (its outcome, or its tick count by more than 2 %).
 """
 
 from __future__ import annotations
@@ -56,6 +58,20 @@ def test_final_orientation_histogram_matches_the_reference(runs, name):
     assert _l1(outcomes, list(reference["outcomes"].values())) <= TOLERANCE_L1, (
         f"{name} outcomes {summary['outcomes']} != reference {reference['outcomes']} {hint}"
     )
+
+
+@pytest.mark.parametrize("name", list(REGRESSION_EXPERIMENTS))
+def test_per_seed_outcomes_and_ticks_match_the_reference(runs, name):
+    reference = json.loads((REFERENCE_DIR / f"{name}.json").read_text())
+    _, records = runs[name]
+    by_seed = {r["seed"]: r for r in records}
+    differing = [
+        trial["seed"]
+        for trial in reference["trials"]
+        if by_seed[trial["seed"]]["outcome"] != trial["outcome"]
+        or abs(by_seed[trial["seed"]]["ticks"] - trial["ticks"]) > 0.02 * max(trial["ticks"], 1)
+    ]
+    assert len(differing) <= 1, f"{name}: seeds {differing} differ ({reference['regenerate']})"
 
 
 def _converged(records: list[dict]) -> list[dict]:
