@@ -9,7 +9,8 @@ Entities: ``world/<body>/<geom>`` (robot links, object, table as primitives; bod
 ``tick`` timeline), ``world/contacts/{sensed,true}_normals`` (arrows), ``world/contacts/
 fingertip_forces`` (arrows, sensed), ``world/contacts/commanded_velocities`` (the law's contact
 velocities), ``residuals/{eps_f,eps_m}/{sensed,true}`` (time series),
-``controller/mode`` and ``controller/outcome`` (text). The default blueprint puts the 3D view
+``controller/mode`` and ``controller/outcome`` (text), ``controller/avoidance_rows`` (collision rows
+held at their bound, a series). The default blueprint puts the 3D view
 beside the time series.
 """
 
@@ -133,6 +134,12 @@ def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> P
                 FORCE_SCALE * frame["sensed_forces"][active],
                 [220, 30, 30],
             ),
+            (
+                "commanded_velocities",
+                frame["sensed_positions"][active],
+                VELOCITY_SCALE * frame["commanded_velocities"][active],
+                [60, 200, 60],
+            ),
         )
         for name, origins, vectors, colour in arrows:
             rec.log(
@@ -144,6 +151,7 @@ def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> P
                 value = history[f"{key}_{source}"][tick - 1]
                 if np.isfinite(value):
                     rec.log(f"residuals/{key}/{source}", rr.Scalars([value]))
+        rec.log("controller/avoidance_rows", rr.Scalars([frame.get("avoidance_rows", 0)]))
         if tick == 1 or frame["mode"] != record.trace[tick - 2]["mode"]:
             rec.log("controller/mode", rr.TextLog(frame["mode"]))
     rec.set_time("tick", sequence=max(len(record.trace), 1))

@@ -53,6 +53,8 @@ def test_rerun_trace_has_scene_contacts_and_series(converging_record, tmp_path):
         "/world/contacts/sensed_normals",
         "/world/contacts/true_normals",
         "/world/contacts/fingertip_forces",
+        "/world/contacts/commanded_velocities",
+        "/controller/avoidance_rows",
         "/residuals/eps_f/sensed",
         "/residuals/eps_f/true",
         "/residuals/eps_m/sensed",
