@@ -93,12 +93,8 @@ def _writable(path: Path | None, parser: OneLineParser) -> None:
         parser.error(f"cannot write {path}: {error.strerror}")
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    _writable(args.out, parser)
-    _writable(args.rerun, parser)
-    config = TrialConfig(
+def _config(args) -> TrialConfig:
+    return TrialConfig(
         object=args.object,
         contacts=args.contacts,
         law=args.law,
@@ -109,6 +105,17 @@ def main(argv: list[str] | None = None) -> int:
         hold_object=not args.free_object,
         avoidance=not args.no_avoidance,
     )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _writable(args.out, parser)
+    _writable(args.rerun, parser)
+    try:
+        config = _config(args)
+    except ValueError as error:
+        parser.error(str(error))
     record = run_trial(config, args.seed)
     print(
         f"{record.object} contacts={record.contacts} law={record.law}"

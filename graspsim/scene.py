@@ -11,6 +11,7 @@ import sys
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import lru_cache
 
 import mujoco
 import numpy as np
@@ -151,3 +152,9 @@ def _empty_prefix_attach_allowed() -> Iterator[None]:
             yield
     finally:
         mujoco.set_mju_user_warning(previous)
+
+
+@lru_cache(maxsize=1)
+def physics_timestep() -> float:
+    """The physics step of every scene (s): ``models/scene.xml``'s option."""
+    return float(mujoco.MjSpec.from_file(str(MODELS_DIR / "scene.xml")).option.timestep)

@@ -98,6 +98,9 @@ def test_trial_command_writes_record(tmp_path, capsys):
         ["--seed", "-1"],
         ["--max-ticks", "0"],
         ["--rate", "nan"],
+        ["--rate", "33"],  # does not divide the 2 ms physics step
+        ["--rate", "1e6"],
+        ["--rate", "1e-6"],
         ["--out", "/nonexistent-folder/record.json"],
     ],
 )

@@ -1,0 +1,102 @@
+"""What a trial depends on besides its seed: :class:`TrialConfig`, and the rates it implies.
+
+Gains (how the law's output becomes a contact speed): the law sees contact positions divided by
+the grasp's size ``L`` (the largest distance between the contacts when control starts), so its
+moment term is dimensionless and comparable to the force term; its output ``u`` is turned into a
+speed ``speed_gain · u`` (m/s per unit), scaled down as a whole when its fastest contact would
+exceed ``speed_cap``. With ``speed_gain = 0.03`` a typical start (|u| ≈ 0.3 .. 1) moves the
+contacts at 1-2 cm/s, so the 5-10 cm they travel on the towel roll take a few hundred 50 Hz
+ticks, the paper's time scale. Along the normal an admittance ``v_n = k_a (N - N*)`` (capped at
+``normal_speed_cap``) regulates the sensed normal force ``N`` to the small inward setpoint
+``N*``. ``k_a = 0.005 m/s/N``: the loop's stiffness depends on which joints the QP moves (a
+finger servo ≈ 500 N/m, the arm far stiffer), and over towel-roll seeds 0-11 the share of
+sliding ticks within ±50 % of ``N*`` was best there (median 0.93, against 0.88 at 0.01 and 0.85
+at 0.02).
+
+Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positions in units of
+``L``) for ``converge_ticks`` consecutive ticks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers import LAWS
+from graspsim.grasp_contacts import FINGER_GROUPS
+from graspsim.model_files import object_spec
+from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
+from graspsim.scene import physics_timestep
+
+#: Slowest control rate accepted (Hz).
+MIN_CONTROL_HZ = 1.0
+
+
+def substeps(control_hz: float) -> int:
+    """Physics steps per control tick; ValueError unless ``1 / control_hz`` is a whole number
+    (at least one) of physics steps: the QP integrates over the tick the physics runs."""
+    step = physics_timestep()
+    if not (np.isfinite(control_hz) and control_hz >= MIN_CONTROL_HZ):
+        raise ValueError(f"control_hz must be at least {MIN_CONTROL_HZ:g} Hz, got {control_hz!r}")
+    ratio = 1.0 / (control_hz * step)
+    count = round(ratio)
+    if count < 1 or abs(ratio - count) > 1e-9 * max(count, 1):
+        raise ValueError(
+            f"control_hz {control_hz:g} Hz does not divide the physics step of {step * 1e3:g} ms "
+            f"(rates of {1 / step:g} Hz / n, e.g. 25, 50, 100, 125, 250 Hz)"
+        )
+    return count
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Everything a trial depends on besides its seed."""
+
+    object: str = "towel_roll"
+    contacts: int = 2
+    law: str = "approx_null_space"
+    law_params: dict = field(default_factory=dict)
+    control_hz: float = 50.0
+    max_ticks: int = 3000
+    force_setpoint: float = 1.0
+    admittance_gain: float = 0.005
+    speed_gain: float = 0.03
+    speed_cap: float = 0.02
+    normal_speed_cap: float = 0.01
+    f_tolerance: float = 0.05
+    m_tolerance: float = 0.05
+    converge_ticks: int = 25
+    contact_threshold: float = 0.1
+    lost_ticks: int = 25
+    memory_ticks: int = 8
+    pad_roll_gain: float = 1.0
+    pad_dead_band: float = np.radians(35.0)
+    limit_ticks: int = 100
+    closing_speed: float = 0.6
+    max_closing_s: float = 4.0
+    noise: bool = True
+    hold_object: bool = True
+    validate: bool = True
+    avoidance: bool = True
+    avoidance_distance: float = MINIMUM_DISTANCE
+    avoidance_detection: float = DETECTION_DISTANCE
+    avoidance_gain: float = GAIN
+
+    def __post_init__(self) -> None:
+        object_spec(self.object)
+        if self.contacts not in FINGER_GROUPS:
+            raise ValueError(f"contacts must be 2 or 3, got {self.contacts!r}")
+        if self.law not in LAWS:
+            raise ValueError(f"unknown law {self.law!r} (known: {', '.join(sorted(LAWS))})")
+        for name in ("control_hz", "force_setpoint", "speed_gain", "speed_cap"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        substeps(self.control_hz)  # the rate must divide the physics step
+        if self.max_ticks <= 0:
+            raise ValueError(f"max_ticks must be positive, got {self.max_ticks!r}")
+        if not 0.0 <= self.avoidance_distance < self.avoidance_detection:
+            raise ValueError("need 0 <= avoidance_distance < avoidance_detection")
+        if not 0.0 < self.avoidance_gain <= 1.0:
+            raise ValueError(f"avoidance_gain must be in (0, 1], got {self.avoidance_gain!r}")

@@ -1,0 +1,296 @@
+"""The robot a trial drives: the scene, its load cells and contact memory, the hybrid layer
+(tasks and limits on a persistent QP) and the servo targets it integrates into.
+
+Every phase (placement, closing, synthesis, the lift test) moves the robot through this one
+object: :meth:`TrialRobot.track` (a hybrid force-position tick) or :meth:`TrialRobot.close_step`
+(a closing tick), then :meth:`TrialRobot.step` (the physics of one control tick).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import mujoco
+import numpy as np
+
+from graspsim.contact_memory import ContactMemory
+from graspsim.contact_sensing import ContactSensor, SensedContacts
+from graspsim.grasp_contacts import FINGER_GROUPS, grasp_contacts
+from graspsim.ground_truth import object_axis, true_contacts
+from graspsim.kinematics import RobotKinematics
+from graspsim.load_cell_noise import LoadCellNoise
+from graspsim.orientation import hand_orientation
+from graspsim.qp import Configuration, QPSolver
+from graspsim.qp.limits import (
+    CollisionAvoidanceLimit,
+    JointPositionLimit,
+    LockedJoints,
+    VelocityLimit,
+    collision_pairs,
+)
+from graspsim.qp.tasks import (
+    ContactTrackingTask,
+    DampingTask,
+    JointVelocityTask,
+    NormalAdmittanceTask,
+    PadRollingTask,
+    PostureTask,
+    admittance_speed,
+)
+from graspsim.robot_index import ARM_JOINTS, FINGERS
+from graspsim.scene import Scene, SceneConfig, build_scene
+from graspsim.trial.config import TrialConfig, substeps
+
+#: Joint velocity limits of the QP (rad/s).
+ARM_VELOCITY_LIMIT = 1.0
+HAND_VELOCITY_LIMIT = 1.5
+#: Joint speed of a finger that has no contact to track, as a fraction of the closing speed.
+FREE_FINGER_CLOSING = 0.25
+#: A virtual finger's member without contact opens towards this inner angle (rad) at this gain
+#: (1/s), so that its links stay off the object while its partner holds the contact.
+FREE_MEMBER_INNER = 0.05
+FREE_MEMBER_GAIN = 2.0
+#: The normal admittance's weight relative to contact tracking: when the hand cannot do both
+#: (fingers at their opening limit), the force wins over the sliding.
+ADMITTANCE_WEIGHT = 10.0
+
+
+@lru_cache(maxsize=4)
+def scene_for(object_name: str) -> Scene:
+    """The compiled scene of an object, shared by the trials of a process (each trial resets
+    it)."""
+    return build_scene(SceneConfig(object=object_name))
+
+
+class TrialRobot:
+    """The scene, sensing, hybrid layer and servo state of one running trial."""
+
+    def __init__(self, config: TrialConfig, noise_rng: np.random.Generator) -> None:
+        self.config = config
+        self.scene = scene_for(config.object)
+        self.model, self.data, self.robot = self.scene.model, self.scene.data, self.scene.robot
+        self.kin = RobotKinematics(self.scene.config.base_pos, self.scene.config.base_quat)
+        self.tip_frames = [self.kin.frame_id(f"{f}_tip_site") for f in FINGERS]
+        self.dt = 1.0 / config.control_hz
+        self.substeps = substeps(config.control_hz)
+        noise = LoadCellNoise(noise_rng, enabled=config.noise)
+        self.sensor = ContactSensor(self.model, self.robot, noise, config.contact_threshold)
+        self.contact_memory = ContactMemory(len(FINGERS), config.memory_ticks)
+        model = self.model
+        servo_dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+        self.servo_lead = (-model.actuator_biasprm[:, 2] + model.dof_damping[servo_dofs]) / (
+            model.actuator_gainprm[:, 0]
+        )
+        self._build_hybrid_layer()
+
+    def _build_hybrid_layer(self) -> None:
+        """The QP's configuration, solver, and the limits and fixed tasks of every tick."""
+        cfg, robot, model = self.config, self.robot, self.model
+        self.configuration = Configuration(self.kin, robot, model, self.data, self.dt)
+        n = robot.n_actuated
+        actuated = robot.actuated_joints
+        self.arm_vars = robot.actuated(*ARM_JOINTS)
+        self.spread_var = int(robot.actuated("f1_spread")[0])
+        self.inner_vars = robot.actuated(*(f"{f}_inner" for f in FINGERS))
+        speed = np.full(n, HAND_VELOCITY_LIMIT)
+        speed[self.arm_vars] = ARM_VELOCITY_LIMIT
+        self.joint_limit = JointPositionLimit(
+            self.kin.lower[actuated], self.kin.upper[actuated], pushed=self.arm_vars
+        )
+        self.limits = [VelocityLimit(speed), self.joint_limit]
+        if cfg.contacts == 2:
+            # Two contacts: F1 and F2 stay side by side (the spread motor is not backdrivable).
+            self.limits.append(LockedJoints([self.spread_var], n))
+        self.avoidance: CollisionAvoidanceLimit | None = None
+        if cfg.avoidance:
+            scene = self.scene
+            table = [
+                g
+                for g in np.flatnonzero(scene.environment_geom_mask)
+                if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+            ]
+            pairs = collision_pairs(
+                model, robot.robot_geoms, robot.tip_geoms, scene.object_geoms, np.array(table)
+            )
+            frames = np.full(model.ngeom, -1)
+            for g in robot.robot_geoms:
+                frames[g] = self.kin.frame_id(model.body(model.geom_bodyid[g]).name)
+            self.avoidance = CollisionAvoidanceLimit(
+                model,
+                pairs,
+                frames,
+                minimum_distance=cfg.avoidance_distance,
+                detection_distance=cfg.avoidance_detection,
+                gain=cfg.avoidance_gain,
+            )
+            self.limits.append(self.avoidance)
+        self.solver = QPSolver(n, max_rows=self.avoidance.max_rows if self.avoidance else 0)
+        self.posture = PostureTask(self.arm_vars, np.zeros(len(ARM_JOINTS)))
+        self.damping = DampingTask()
+        self.q_target = np.zeros(n)
+        self.q_velocity = np.zeros(n)
+        self.setpoint = np.zeros(n)
+        self.qp_path = "unconstrained"
+        self.avoidance_rows = 0
+
+    # -- moving ---------------------------------------------------------------------------------
+
+    def hold(self, arm: np.ndarray, spread: float) -> None:
+        """Servo targets at the arm pose ``arm`` and the hand open at ``spread`` (a placement);
+        the arm posture task pulls towards this pose from now on."""
+        self.q_target = np.zeros(self.robot.n_actuated)
+        self.q_target[self.arm_vars] = arm
+        self.q_target[self.spread_var] = spread
+        self.q_velocity = np.zeros_like(self.q_target)
+        self.data.ctrl[:] = self.q_target
+        self.posture.nominal = np.asarray(arm, dtype=float).copy()
+
+    def settle(self, seconds: float) -> None:
+        """Step the physics with the servo commands as they are."""
+        for _ in range(round(seconds / self.model.opt.timestep)):
+            mujoco.mj_step(self.model, self.data)
+
+    def track(
+        self,
+        sensed: SensedContacts,
+        tangential: np.ndarray,
+        setpoint: float | None = None,
+        carry: np.ndarray | None = None,
+    ) -> None:
+        """Hybrid force-position step: assemble this tick's tasks, solve the QP over the actuated
+        joints' velocities with the limits, integrate into the servo targets.
+
+        ``setpoint`` overrides the normal force setpoint (the lift test's squeeze); ``carry`` is a
+        world velocity added to every tracked contact (the lift itself).
+        """
+        cfg = self.config
+        setpoint = cfg.force_setpoint if setpoint is None else setpoint
+        self.configuration.update(self.q_target)
+        # A finger that lost contact keeps its last sensed contact for memory_ticks and is pushed
+        # back along that normal (the admittance with N = 0); after that it closes by joint.
+        memory = self.contact_memory
+        memory.update(sensed)
+        tracked = np.flatnonzero(memory.age <= cfg.memory_ticks)
+        frames = [self.tip_frames[i] for i in tracked]
+        normals = memory.normals[tracked]
+        pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
+        speeds = admittance_speed(pressing, setpoint, cfg.admittance_gain, cfg.normal_speed_cap)
+        velocities = tangential[tracked]
+        if carry is not None:
+            velocities = velocities + carry
+            speeds = speeds + normals @ carry
+        kappa = memory.curvature_along(tracked, tangential[tracked])
+        tasks = [
+            ContactTrackingTask(frames, velocities, normals, kappa, self.sensor.radius),
+            NormalAdmittanceTask(frames, normals, speeds, weight=ADMITTANCE_WEIGHT),
+            PadRollingTask(frames, memory.positions[tracked], cfg.pad_roll_gain, cfg.pad_dead_band),
+            self.posture,
+            JointVelocityTask(self._joint_targets(memory)),
+            self.damping,
+        ]
+        self._solve(tasks)
+
+    def close_step(self, closing: np.ndarray) -> None:
+        """One tick of whole-hand-aware closing: the closing fingers' inner joints are asked for
+        the closing speed, the others to hold, through the QP with every limit (collision
+        avoidance included), so a link that would reach the object stops or the arm makes room."""
+        self.configuration.update(self.q_target)
+        targets = {
+            int(var): (self.config.closing_speed if closing[i] else 0.0)
+            for i, var in enumerate(self.inner_vars)
+        }
+        self._solve([JointVelocityTask(targets), self.posture, self.damping])
+
+    def close_by_joint(self, closing: np.ndarray) -> None:
+        """One tick of the paper's closing: the closing fingers' inner targets step on at the
+        closing speed, nothing else moves (no QP, no avoidance)."""
+        inner = self.inner_vars[closing]
+        step = self.config.closing_speed * self.dt
+        self.q_target[inner] = np.minimum(
+            self.q_target[inner] + step, self.joint_limit.upper[inner]
+        )
+
+    def _solve(self, tasks: list) -> None:
+        solution = self.solver.solve(self.configuration, tasks, self.limits)
+        self.q_target += solution.x * self.dt
+        self.joint_limit.clip(self.q_target)
+        self.q_velocity = solution.x
+        self.qp_path = solution.path
+        self.avoidance_rows = solution.active_rows
+
+    def _joint_targets(self, memory: ContactMemory) -> dict[int, float]:
+        """Velocity targets of directly commanded joints: the fingers of a virtual finger with no
+        contact left to track close; a member whose partner holds the contact opens, to keep its
+        links off the object; arm joints near a limit are pushed away from it."""
+        cfg = self.config
+        targets = self.joint_limit.avoidance_targets(self.q_target)
+        speed = FREE_FINGER_CLOSING * cfg.closing_speed
+        for group in FINGER_GROUPS[cfg.contacts]:
+            free = [i for i in group if memory.age[i] > cfg.memory_ticks]
+            for i in free:
+                var = int(self.inner_vars[i])
+                if len(free) == len(group):
+                    targets[var] = speed
+                else:
+                    opening = FREE_MEMBER_GAIN * (FREE_MEMBER_INNER - self.q_target[var])
+                    targets[var] = float(np.clip(opening, -speed, speed))
+        return targets
+
+    def step(self) -> None:
+        """The physics of one control tick, ramping the servo commands linearly to the targets
+        (the servo-rate interpolation of a real controller: a target step every 20 ms would jolt
+        the 12 g fingertips and their load cells)."""
+        model, data = self.model, self.data
+        # Velocity feed-forward through the setpoint: a PD servo tracking a ramp lags by
+        # (kv + damping) / kp times the speed; leading the setpoint by that much removes the lag.
+        setpoint = np.clip(
+            self.q_target + self.servo_lead * self.q_velocity,
+            self.joint_limit.lower,
+            self.joint_limit.upper,
+        )
+        self.setpoint = setpoint
+        increment = (setpoint - data.ctrl) / self.substeps
+        for _ in range(self.substeps):
+            data.ctrl += increment
+            mujoco.mj_step(model, data)
+
+    # -- reading, for the record ----------------------------------------------------------------
+
+    def avoidance_names(self) -> list[str]:
+        """The pairs the collision avoidance had rows for on the last tick ("robot/world")."""
+        if self.avoidance is None:
+            return []
+        model = self.model
+        pairs = self.avoidance.active_pairs
+        return [f"{model.geom(a).name}/{model.geom(b).name}" for a, b in pairs]
+
+    def orientation(self) -> float:
+        """Hand orientation now, from the true contacts (sensed if the truth lacks a finger)."""
+        truth = true_contacts(self.scene)
+        contacts = self.config.contacts
+        grasp = grasp_contacts(truth.positions, truth.normals, truth.touching, contacts, 1.0)
+        if grasp is None:
+            sensed = self.sensor.read(self.data)
+            grasp = grasp_contacts(sensed.positions, sensed.normals, sensed.active, contacts, 1.0)
+        if grasp is None:
+            return float("nan")
+        return hand_orientation(grasp.virtual.positions, object_axis(self.scene))
+
+    def true_contacts(self) -> list[dict]:
+        """True contacts per touching finger now, in the object frame (for the record)."""
+        truth = true_contacts(self.scene)
+        rotation = self.data.xmat[self.scene.object_body].reshape(3, 3)
+        origin = self.data.xpos[self.scene.object_body]
+        contacts = []
+        for i, finger in enumerate(FINGERS):
+            if not truth.touching[i]:
+                continue
+            contacts.append(
+                {
+                    "finger": finger,
+                    "position": (rotation.T @ (truth.positions[i] - origin)).tolist(),
+                    "normal": (rotation.T @ truth.normals[i]).tolist(),
+                    "force": (rotation.T @ truth.forces[i]).tolist(),
+                }
+            )
+        return contacts
