@@ -13,9 +13,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from experiments.batch import Experiment, add_batch_arguments, config_from_args, run_cli
-from experiments.batch import experiment_name as name_of
+from experiments.batch_cli import add_batch_arguments, config_from_args, run_cli
 from experiments.cli import OneLineParser
+from experiments.summary import Experiment
+from experiments.summary import experiment_name as name_of
 
 BOTTLES = {"squirt": "squirt_bottle", "detergent": "detergent_bottle"}
 #: The paper's trial counts (Experiment 3).

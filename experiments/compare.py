@@ -18,8 +18,10 @@ import os
 import sys
 from pathlib import Path
 
-from experiments.batch import DEFAULT_LAW, SEED_STRIDE, BatchError, Experiment, run_batch
+from experiments.batch import run_batch
 from experiments.cli import OneLineParser, add_max_ticks_argument, non_negative_int, positive_int
+from experiments.records import BatchError
+from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
 from graspsim.trial import TrialConfig
 
 LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")

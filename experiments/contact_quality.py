@@ -18,8 +18,8 @@ from dataclasses import asdict
 
 import numpy as np
 
-from experiments.batch import trial_seed
 from experiments.cli import OneLineParser, non_negative_int, positive_int
+from experiments.summary import trial_seed
 from graspsim.contact_quality import ContactQuality, contact_quality
 from graspsim.trial import TrialConfig, run_trial
 

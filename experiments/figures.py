@@ -61,7 +61,7 @@ def orientation_figure(summary: dict, path: Path) -> Path:
 
 def residuals_figure(summary: dict, records: list[dict], path: Path) -> Path:
     """Mean true ε_f and ε_m against controller step over the converged trials."""
-    from experiments.batch import mean_residuals
+    from experiments.summary import mean_residuals
 
     means = mean_residuals(records)
     figure, axes = plt.subplots(1, 2, figsize=(9, 3.6))

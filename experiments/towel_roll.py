@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import sys
 
-from experiments.batch import Experiment, add_batch_arguments, config_from_args, run_cli
-from experiments.batch import experiment_name as name_of
+from experiments.batch_cli import add_batch_arguments, config_from_args, run_cli
 from experiments.cli import OneLineParser
+from experiments.summary import Experiment
+from experiments.summary import experiment_name as name_of
 
 #: The paper ran 58 two-contact trials (Fig. 4); it does not give the count for three contacts
 #: (Fig. 6), so we run 40.

@@ -11,7 +11,10 @@ import numpy as np
 import pytest
 
 from experiments import batch, bottles, compare, towel_roll
-from experiments.batch import Experiment, mean_residuals, read_records, run_batch, summarise
+from experiments import records as record_files
+from experiments.batch import run_batch
+from experiments.records import read_records
+from experiments.summary import Experiment, mean_residuals, summarise
 from graspsim.trial import TrialConfig, TrialRecord
 
 # Short real trials: a 40-tick timeout keeps each under half a second.
@@ -110,7 +113,7 @@ def test_a_new_run_never_overwrites_a_log(tmp_path, capsys):
 
 
 def test_resume_refuses_another_configuration(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(batch, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
     assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
     before = (tmp_path / "trials.jsonl").read_text()
     capsys.readouterr()
@@ -192,7 +195,7 @@ def test_a_trial_that_raises_becomes_an_unstable_record(tmp_path, monkeypatch):
             raise RuntimeError("the simulated hand fell off")
         return _fake_record(config, seed)
 
-    monkeypatch.setattr(batch, "run_trial", flaky)
+    monkeypatch.setattr(record_files, "run_trial", flaky)
     experiment = Experiment("t", TrialConfig(), trials=3)
     summary = run_batch(experiment, tmp_path, workers=1, quiet=True)
     records = {r["seed"]: r for r in read_records(tmp_path / "trials.jsonl")}
@@ -210,7 +213,7 @@ def test_a_trial_that_kills_its_worker_becomes_an_unstable_record(tmp_path, monk
             os._exit(3)  # as a segfault in the physics would
         return _fake_record(config, seed)
 
-    monkeypatch.setattr(batch, "run_trial", deadly)
+    monkeypatch.setattr(record_files, "run_trial", deadly)
     experiment = Experiment("t", TrialConfig(), trials=5)
     summary = run_batch(experiment, tmp_path, workers=2, quiet=True, figures=False)
     records = {r["seed"]: r for r in read_records(tmp_path / "trials.jsonl")}
@@ -244,11 +247,11 @@ def test_rerun_writes_a_trace_per_trial(tmp_path):
 def test_summary_counts_histograms_and_rates():
     config = TrialConfig()
     experiment = Experiment("t", config, trials=4, seed=0)
-    records = [batch._finite(_fake_record(config, s).to_json()) for s in range(3)]
+    records = [record_files.finite(_fake_record(config, s).to_json()) for s in range(3)]
     records[1]["epsilon"] = None  # not validated: not force closure
     records[2]["lift"] = {"held": False, "slip_m": 0.05, "slip_rad": 0.3}
-    records.append(batch.failure_record(config, 3, "exception X"))
-    records.append(batch._finite(_fake_record(config, 7).to_json()))  # not a planned seed
+    records.append(record_files.failure_record(config, 3, "exception X"))
+    records.append(record_files.finite(_fake_record(config, 7).to_json()))  # not a planned seed
     summary = summarise(experiment, list(reversed(records)))
     assert summary["trials"] == 4 and summary["missing_seeds"] == []
     assert summary["outcomes"]["converged"] == 3 and summary["outcomes"]["unstable"] == 1
@@ -268,7 +271,7 @@ def test_summary_counts_histograms_and_rates():
 
 def test_mean_residuals_hold_the_last_value():
     config = TrialConfig()
-    records = [batch._finite(_fake_record(config, s).to_json()) for s in range(2)]
+    records = [record_files.finite(_fake_record(config, s).to_json()) for s in range(2)]
     records[1]["history"]["eps_f_true"] = [0.4]
     means = mean_residuals(records)
     assert means["trials"] == 2
@@ -284,7 +287,7 @@ def test_compare_table_mentions_unsupported_null_space():
     summary = summarise(
         Experiment("t", TrialConfig(law="null_space"), 1),
         [
-            batch.failure_record(
+            record_files.failure_record(
                 TrialConfig(law="null_space"),
                 0,
                 "exception ValueError: the null_space law (eq. 7) needs surface curvature",
@@ -299,7 +302,7 @@ def test_compare_table_mentions_unsupported_null_space():
 
 def test_paths_in_the_default_out(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(batch, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
     assert bottles.main(["--object", "squirt", "--trials", "1", "--quiet"]) == 0
     assert (Path("out") / "squirt_bottle" / "summary.json").exists()
     assert towel_roll.main(["--contacts", "3", "--trials", "1", "--quiet", "--law", "force"]) == 0

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.batch import REFERENCE_DIR, REGRESSION_EXPERIMENTS, run_regression
+from experiments.references import REFERENCE_DIR, REGRESSION_EXPERIMENTS, run_regression
 from graspsim.trial import TrialConfig
 
 TOLERANCE_L1 = 2

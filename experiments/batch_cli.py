@@ -1,0 +1,150 @@
+"""The command line every batch command shares: flags, the run, the terminal report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from controllers import LAWS
+from experiments.batch import run_batch
+from experiments.cli import OneLineParser, add_max_ticks_argument, non_negative_int, positive_int
+from experiments.records import RECORDS, BatchError
+from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
+from graspsim.trial import TrialConfig
+
+
+def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> None:
+    """The flags every experiment script shares."""
+    parser.add_argument("--trials", type=positive_int, help=trials_help)
+    parser.add_argument(
+        "--seed",
+        type=non_negative_int,
+        default=0,
+        help=f"base seed S: trial i runs with seed S*{SEED_STRIDE}+i (default 0: seeds 0, 1, ...)",
+    )
+    parser.add_argument(
+        "--law",
+        choices=sorted(LAWS),
+        default=DEFAULT_LAW,
+        help=f"grasp control law (default {DEFAULT_LAW}, eq. 25, the paper's experiments)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=os.cpu_count() or 1,
+        help=f"parallel worker processes (default: all {os.cpu_count()} cores)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        help="output folder (default out/<experiment name>, e.g. out/towel_roll_2)",
+    )
+    parser.add_argument(
+        "--rerun",
+        action="store_true",
+        help="also write a rerun trace per trial, OUT/traces/seed_<seed>.rrd (slower)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in OUT: skip the seeds already in OUT/trials.jsonl",
+    )
+    parser.add_argument(
+        "--free-object",
+        action="store_true",
+        help="the object stands free on the table during synthesis instead of being held",
+    )
+    parser.add_argument(
+        "--no-avoidance",
+        action="store_true",
+        help="the paper's procedure: no collision avoidance in the hybrid layer (a palm or "
+        "finger-link contact still stops the trial); default: avoidance on",
+    )
+    parser.add_argument(
+        "--quiet", action="store_true", help="no progress bar (the final summary is still printed)"
+    )
+    add_max_ticks_argument(parser)
+
+
+def _fmt(value, spec: str = ".2g") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def report(summary: dict, out: Path, timing: dict | None = None) -> str:
+    """A few lines for the terminal."""
+    outcomes = ", ".join(f"{k} {v}" for k, v in summary["outcomes"].items() if v)
+    conv = summary["convergence"]
+    lines = [f"{summary['experiment']}: {summary['trials']} trials: {outcomes}"]
+    if conv["converged"]:
+        near = conv["near_target"]
+        lines.append(
+            f"converged {conv['converged']}: ticks median {_fmt(conv['ticks']['median'], '.0f')}"
+            f" (mean {_fmt(conv['ticks']['mean'], '.0f')}); final orientation median "
+            f"{_fmt(conv['orientation_final']['median'], '.2f')} rad, "
+            f"{near['converged_within']} within {near['tolerance']} of {near['target']:.2f}; "
+            f"eps_f median {_fmt(conv['eps_f_final']['median'])}, "
+            f"eps_m median {_fmt(conv['eps_m_final']['median'])}"
+        )
+        fc, lift = summary["force_closure"], summary["lift"]
+        lines.append(
+            f"force closure {fc['force_closure']}/{fc['converged']} "
+            f"(epsilon median {_fmt(fc['epsilon']['median'], '.3g')}), "
+            f"lift held {lift['held']}/{lift['converged']}"
+        )
+    edges = summary["orientation"]["bin_edges"]
+    lines.append(f"orientation bins {edges[0]:.2f}..{edges[-1]:.2f} rad, {len(edges) - 1} bins:")
+    below = summary["orientation"]["initial_below"]
+    lines.append(
+        f"  initial {summary['orientation']['initial']}  (below pi/8: {below['pi/8']}, "
+        f"below pi/4: {below['pi/4']} of {summary['trials']})"
+    )
+    lines.append(f"  final   {summary['orientation']['final']}")
+    if timing:
+        lines.append(
+            f"wall {timing['wall_s_this_session']:.1f} s for {timing['trials_this_session']} "
+            f"trials on {timing['workers']} workers"
+        )
+    lines.append(f"results: {out}/summary.json, {out}/trials.jsonl, {out}/*.png")
+    return "\n".join(lines)
+
+
+def run_cli(parser: OneLineParser, args: argparse.Namespace, experiment: Experiment) -> int:
+    """Run an experiment from parsed flags; errors become one line and exit code 2."""
+    out = args.out or Path("out") / experiment.name
+    if experiment.trials > SEED_STRIDE:
+        parser.error(f"argument --trials: at most {SEED_STRIDE} trials per run")
+    try:
+        summary = run_batch(
+            experiment,
+            out,
+            workers=args.workers,
+            resume=args.resume,
+            rerun=args.rerun,
+            quiet=args.quiet,
+        )
+    except BatchError as error:
+        parser.error(str(error))
+    except KeyboardInterrupt:
+        print(
+            f"\ninterrupted: the finished trials are in {out / RECORDS}; "
+            "continue with the same command and --resume",
+            file=sys.stderr,
+        )
+        return 130
+    timing = json.loads((out / "timing.json").read_text())
+    print(report(summary, out, timing))
+    return 0
+
+
+def config_from_args(args: argparse.Namespace, object_name: str, contacts: int) -> TrialConfig:
+    return TrialConfig(
+        object=object_name,
+        contacts=contacts,
+        law=args.law,
+        max_ticks=args.max_ticks,
+        hold_object=not args.free_object,
+        avoidance=not args.no_avoidance,
+    )
