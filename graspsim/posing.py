@@ -9,7 +9,7 @@ import pinocchio as pin
 
 from graspsim.kinematics import RobotKinematics
 from graspsim.model_files import object_spec
-from graspsim.robot_index import FINGERS
+from graspsim.robot_index import ARM_SLICE, FINGERS, HAND_SLICE
 from graspsim.scene import HOME_ARM_QPOS, Scene
 
 PALM_SITE = "bhand_palm_site"
@@ -46,13 +46,14 @@ def arm_configuration_for_palm(
 ) -> tuple[np.ndarray, float]:
     """Arm joints that put ``bhand_palm_site`` at ``palm_target``; returns (arm q, pose error)."""
     q0 = np.zeros(kinematics.model.nq)
-    q0[:7] = arm_seed
+    q0[ARM_SLICE] = arm_seed
     if hand_qpos is not None:
-        q0[7:] = hand_qpos
+        q0[HAND_SLICE] = hand_qpos
+    arm_joints = np.arange(q0.size)[ARM_SLICE]
     q, error = kinematics.solve_ik(
-        kinematics.frame_id(PALM_SITE), palm_target, q0, joints=np.arange(7)
+        kinematics.frame_id(PALM_SITE), palm_target, q0, joints=arm_joints
     )
-    return q[:7], error
+    return q[ARM_SLICE], error
 
 
 def place_palm(scene: Scene, kinematics: RobotKinematics, palm_target: pin.SE3) -> float:

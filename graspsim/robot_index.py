@@ -28,6 +28,9 @@ HAND_JOINTS: tuple[str, ...] = (
     "f3_inner",
     "f3_outer",
 )
+#: The robot's joint vector (Pinocchio q and v, RobotIndex.robot_qpos) is the arm then the hand.
+ARM_SLICE = slice(0, len(ARM_JOINTS))
+HAND_SLICE = slice(len(ARM_JOINTS), len(ARM_JOINTS) + len(HAND_JOINTS))
 ARM_ACTUATORS: tuple[str, ...] = tuple(f"wam_a{i}" for i in range(1, 8))
 HAND_ACTUATORS: tuple[str, ...] = ("bhand_spread", "bhand_f1", "bhand_f2", "bhand_f3")
 #: Robot geoms that are not fingertip pads: touching the object with one is a palm collision.

@@ -12,7 +12,7 @@ from graspsim.ground_truth import collisions, true_contacts
 from graspsim.model_files import object_spec
 from graspsim.posing import OpenHandModel, arm_configuration_for_palm
 from graspsim.pregrasp import PRESHAPE_SPREAD, PreGrasp, draw_line_angle, sample_pregrasp
-from graspsim.robot_index import ARM_JOINTS
+from graspsim.robot_index import ARM_SLICE, HAND_SLICE
 from graspsim.trial.robot import TrialRobot
 
 PREGRASP_DRAWS = 200
@@ -49,7 +49,6 @@ def place(robot: TrialRobot, rng: np.random.Generator) -> Placement:
     obj = object_spec(cfg.object)
     centre = np.array([*scene.config.object_xy, scene.config.table_pos[2] + obj.half_height])
     data, index = robot.data, robot.robot
-    n_arm = len(ARM_JOINTS)
     hand_model = OpenHandModel(scene, PRESHAPE_SPREAD[cfg.contacts])
     ray_geom = np.zeros(1, dtype=np.int32)
 
@@ -80,9 +79,9 @@ def place(robot: TrialRobot, rng: np.random.Generator) -> Placement:
         )
         if pre is None:
             continue
-        hand = index.coupling[n_arm:, robot.spread_var] * pre.spread
+        hand = index.coupling[HAND_SLICE, robot.spread_var] * pre.spread
         arm, error = arm_configuration_for_palm(kin, pre.palm, hand)
-        room = np.minimum(arm - kin.lower[:n_arm], kin.upper[:n_arm] - arm)
+        room = np.minimum(arm - kin.lower[ARM_SLICE], kin.upper[ARM_SLICE] - arm)
         if error > 1e-3 or room.min() < PREGRASP_LIMIT_ROOM:
             continue
         scene.reset(arm)
