@@ -82,7 +82,12 @@ def _random_problem(rng: np.random.Generator, scale: float, rows: int) -> Proble
 
 @pytest.mark.parametrize(
     ("scale", "rows", "path"),
-    [(0.01, 0, "unconstrained"), (5.0, 0, "box"), (2.0, 8, "osqp"), (0.01, 6, "unconstrained")],
+    [
+        (0.01, 0, "unconstrained"),
+        (5.0, 0, "box"),
+        (2.0, 8, "active_set"),
+        (0.01, 6, "unconstrained"),
+    ],
 )
 def test_every_solver_path_matches_a_fresh_qpsolvers_solution(scale, rows, path):
     """40 random problems per case; the expected path must be taken on most of them and every
@@ -96,6 +101,39 @@ def test_every_solver_path_matches_a_fresh_qpsolvers_solution(scale, rows, path)
         taken += solution.path == path
         np.testing.assert_allclose(solution.x, _reference(problem), atol=1e-4)
     assert taken >= 30, f"path {path} taken {taken}/40 times"
+
+
+def test_problems_the_active_sets_cannot_take_go_to_osqp():
+    """Two ways to the persistent OSQP, each checked against qpsolvers: a box active set that
+    cannot settle (no iterations allowed), and a Hessian that is not positive definite (quadprog
+    and the linear solve refuse it; the minimiser is then not unique, so costs are compared)."""
+    rng = np.random.default_rng(3)
+    capped = QPSolver(N, max_rows=8, box_iterations=0)
+    paths = []
+    for _ in range(10):
+        problem = _random_problem(rng, 5.0, 0)
+        solution = capped.solve_problem(problem)
+        paths.append(solution.path)
+        np.testing.assert_allclose(solution.x, _reference(problem), atol=1e-4)
+    assert set(paths) <= {"unconstrained", "osqp"} and paths.count("osqp") >= 5
+    solver = QPSolver(N, max_rows=8)
+    for _ in range(10):
+        basis = rng.normal(size=(6, N))
+        basis[:, 6:] = 0.0  # five variables with no curvature: semi-definite, exactly singular
+        problem = Problem(
+            basis.T @ basis,
+            rng.normal(size=N) * 2.0,
+            -np.ones(N),
+            np.ones(N),
+            rng.normal(size=(4, N)),
+            np.full(4, 0.05),
+        )
+        solution = solver.solve_problem(problem)
+        assert solution.path == "osqp"
+        reference = _reference(problem)
+        cost = [0.5 * x @ problem.hessian @ x + problem.linear @ x for x in (solution.x, reference)]
+        assert cost[0] == pytest.approx(cost[1], abs=1e-5)
+        assert np.all(problem.matrix @ solution.x <= problem.bound + 1e-5)
 
 
 def test_box_active_set_matches_qpsolvers_on_random_box_qps():
@@ -231,7 +269,7 @@ def test_a_hand_driven_at_the_table_stops_at_d_min_and_slides_along_it():
         paths.add(robot.drive_palm(np.array([0.0, 0.0, -0.05])))
         assert robot.nearest(table) >= d_min - STOP_TOLERANCE
     assert robot.nearest(table) == pytest.approx(d_min, abs=1e-3)
-    assert "osqp" in paths  # the collision rows shaped the motion
+    assert "active_set" in paths  # the collision rows shaped the motion
     before = robot.palm_position()
     for _ in range(50):  # 1 s along the table, still pressing down a little
         robot.drive_palm(np.array([0.05, 0.0, -0.01]))

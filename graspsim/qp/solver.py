@@ -10,10 +10,14 @@ Three paths, fastest first, each exact for the problem it accepts:
    and row (a bound violated by less than ``BOUND_TOLERANCE`` is clipped);
 2. **box**: a primal active set on the bounds (:func:`box_active_set`) when no inequality row
    exists or its solution also satisfies them;
-3. **osqp**: a persistent ``osqp.OSQP`` (the solver behind qpsolvers' "osqp" backend) otherwise,
-   with the constraint matrix ``[I; G]`` padded to a fixed number of rows so that its sparsity
-   pattern never changes and OSQP only updates values (``qpsolvers.solve_qp`` would set a new
-   solver up every tick).
+3. **active_set**: quadprog's dense dual active-set method (Goldfarb-Idnani, the solver behind
+   qpsolvers' "quadprog" backend) when an inequality row bites: exact, about 20 µs for this
+   size, against a few hundred for an OSQP update and solve;
+4. **osqp**: a persistent ``osqp.OSQP`` (the solver behind qpsolvers' "osqp" backend) when the
+   others fail (quadprog refuses a problem it finds inconsistent or not positive definite, or
+   the box active set does not settle), with the constraint matrix ``[I; G]`` padded to a fixed
+   number of rows so that its sparsity pattern never changes and OSQP only updates values
+   (``qpsolvers.solve_qp`` would set a new solver up every tick).
 
 Locked variables (a :class:`~graspsim.qp.limits.locked_joints.LockedJoints` limit) are eliminated:
 their Hessian rows and columns become identity rows, so they are exactly 0 on every path.
@@ -27,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import osqp
+import quadprog
 import scipy.sparse as sp
 
 from graspsim.qp.configuration import Configuration
@@ -48,7 +53,7 @@ class Solution:
 
     Attributes:
         x: ``(n,)`` velocities of the QP's variables (the actuated joints).
-        path: "unconstrained", "box" or "osqp".
+        path: "unconstrained", "box", "active_set" or "osqp".
         rows: number of inequality rows in the problem.
         active_rows: rows the solution holds at their bound (within ``ROW_TOLERANCE``).
     """
@@ -112,9 +117,11 @@ def assemble(
 class QPSolver:
     """Persistent solver of the hybrid layer's QP (see the module docstring)."""
 
-    def __init__(self, n: int, max_rows: int) -> None:
+    def __init__(self, n: int, max_rows: int, box_iterations: int | None = None) -> None:
+        """``box_iterations`` caps the box active set (default 2n)."""
         self.n = n
         self.max_rows = max_rows
+        self.box_iterations = box_iterations
         pattern = sp.csc_matrix(np.triu(np.ones((n, n))))
         self._p_rows, self._p_cols = _csc_order(pattern)
         constraint = sp.csc_matrix(np.vstack([np.eye(n), np.ones((max_rows, n))]))
@@ -150,10 +157,14 @@ class QPSolver:
         rows = len(bound)
         if rows > self.max_rows:
             raise ValueError(f"{rows} inequality rows, more than the solver's {self.max_rows}")
-        x = np.linalg.solve(hessian, -linear)
+        try:
+            x = np.linalg.solve(hessian, -linear)
+        except np.linalg.LinAlgError:  # not positive definite: only OSQP takes it
+            x = self._osqp_solve(problem)
+            return Solution(x, "osqp", rows, _active(matrix, bound, x))
         path = "unconstrained"
         if np.any(x < low - BOUND_TOLERANCE) or np.any(x > high + BOUND_TOLERANCE):
-            settled = box_active_set(hessian, linear, low, high, x)
+            settled = box_active_set(hessian, linear, low, high, x, self.box_iterations)
             path = "box"
             if settled is None:
                 path = "osqp"
@@ -162,11 +173,12 @@ class QPSolver:
         else:
             np.clip(x, low, high, out=x)
         if path != "osqp" and rows and np.any(matrix @ x > bound + ROW_TOLERANCE):
-            path = "osqp"
+            settled = dual_active_set(problem)
+            path = "osqp" if settled is None else "active_set"
+            x = x if settled is None else settled
         if path == "osqp":
             x = self._osqp_solve(problem)
-        active = int(np.sum(matrix @ x >= bound - ROW_TOLERANCE)) if rows else 0
-        return Solution(x, path, rows, active)
+        return Solution(x, path, rows, _active(matrix, bound, x))
 
     def _osqp_solve(self, problem: Problem) -> np.ndarray:
         n, rows = self.n, len(problem.bound)
@@ -186,6 +198,33 @@ class QPSolver:
         if result.x is None or not np.all(np.isfinite(result.x)):
             return np.zeros(n)  # x = 0 satisfies every limit of this layer
         return np.clip(result.x, problem.low, problem.high)
+
+
+def _active(matrix: np.ndarray, bound: np.ndarray, x: np.ndarray) -> int:
+    """Rows held at their bound."""
+    return int(np.sum(matrix @ x >= bound - ROW_TOLERANCE)) if len(bound) else 0
+
+
+def dual_active_set(problem: Problem) -> np.ndarray | None:
+    """The QP by quadprog (``min ½xᵀGx − aᵀx, Cᵀx >= b``, the first ``meq`` equalities): locked
+    variables (``low == high``) as equalities, finite bounds and every row as inequalities;
+    None when quadprog refuses the problem (the caller then asks OSQP)."""
+    n = len(problem.linear)
+    fixed = problem.low == problem.high
+    lower = np.isfinite(problem.low) & ~fixed
+    upper = np.isfinite(problem.high) & ~fixed
+    eye = np.eye(n)
+    matrix = problem.matrix.copy()
+    matrix[:, fixed] = 0.0  # fixed variables are their bound: their columns play no part
+    constraints = np.hstack([eye[:, fixed], eye[:, lower], -eye[:, upper], -matrix.T])
+    bounds = np.concatenate(
+        [problem.low[fixed], problem.low[lower], -problem.high[upper], -problem.bound]
+    )
+    try:
+        x = quadprog.solve_qp(problem.hessian, -problem.linear, constraints, bounds, fixed.sum())[0]
+    except ValueError:
+        return None
+    return np.clip(x, problem.low, problem.high) if np.all(np.isfinite(x)) else None
 
 
 def _csc_order(matrix: sp.csc_matrix) -> tuple[np.ndarray, np.ndarray]:

@@ -258,11 +258,7 @@ class TrialRobot:
 
     def avoidance_names(self) -> list[str]:
         """The pairs the collision avoidance had rows for on the last tick ("robot/world")."""
-        if self.avoidance is None:
-            return []
-        model = self.model
-        pairs = self.avoidance.active_pairs
-        return [f"{model.geom(a).name}/{model.geom(b).name}" for a, b in pairs]
+        return [] if self.avoidance is None else self.avoidance.names()
 
     def orientation(self) -> float:
         """Hand orientation now, from the true contacts (sensed if the truth lacks a finger)."""

@@ -71,8 +71,11 @@ class CollisionAvoidanceLimit(Limit):
         self._aabb_centre = model.geom_aabb[self._world_geoms, :3]
         self._aabb_half = model.geom_aabb[self._world_geoms, 3:]
         self._rbound = model.geom_rbound[self._robot]
+        # Static world geoms (the table) never move: their boxes are computed once.
+        self._moving = model.body_weldid[model.geom_bodyid[self._world_geoms]] != 0
+        self._static_boxes: tuple[np.ndarray, np.ndarray] | None = None
+        self._pair_list = [(int(a), int(b)) for a, b in self.pairs]
         self._fromto = np.zeros(6)
-        self._names = [model.geom(g).name for g in range(model.ngeom)]
         #: The pairs of the last call's rows and their distances (for records and tests).
         self.active_pairs: list[tuple[int, int]] = []
         self.active_distances: list[float] = []
@@ -80,14 +83,28 @@ class CollisionAvoidanceLimit(Limit):
     def gaps(self, data: mujoco.MjData) -> np.ndarray:
         """Lower bounds of every pair's distance (broad phase): robot geom bounding sphere
         against the world geom's bounding box in the world frame."""
-        rotation = data.geom_xmat[self._world_geoms].reshape(-1, 3, 3)
-        centre = (
-            data.geom_xpos[self._world_geoms] + (rotation @ self._aabb_centre[:, :, None])[:, :, 0]
-        )
-        half = (np.abs(rotation) @ self._aabb_half[:, :, None])[:, :, 0]
+        if self._static_boxes is None:
+            self._static_boxes = self._boxes(data, np.ones(len(self._world_geoms), dtype=bool))
+        centre, half = self._static_boxes
+        if self._moving.any():
+            centre, half = centre.copy(), half.copy()
+            centre[self._moving], half[self._moving] = self._boxes(data, self._moving)
         offset = np.abs(data.geom_xpos[self._robot] - centre[self._world_index])
         outside = np.maximum(offset - half[self._world_index], 0.0)
         return np.linalg.norm(outside, axis=1) - self._rbound
+
+    def _boxes(self, data: mujoco.MjData, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame axis-aligned boxes (centre, half sizes) of the world geoms ``which``."""
+        geoms = self._world_geoms[which]
+        rotation = data.geom_xmat[geoms].reshape(-1, 3, 3)
+        centre = data.geom_xpos[geoms] + (rotation @ self._aabb_centre[which][:, :, None])[:, :, 0]
+        half = (np.abs(rotation) @ self._aabb_half[which][:, :, None])[:, :, 0]
+        return centre, half
+
+    def names(self) -> list[str]:
+        """The pairs of the last call's rows, "robot geom/world geom"."""
+        geom = self.model.geom
+        return [f"{geom(a).name}/{geom(b).name}" for a, b in self.active_pairs]
 
     def inequalities(self, configuration: Configuration) -> Inequalities | None:
         data = configuration.data
@@ -96,15 +113,14 @@ class CollisionAvoidanceLimit(Limit):
         self.active_pairs, self.active_distances = [], []
         if not len(near):
             return None
-        rows, bounds, names = [], [], []
+        rows, bounds = [], []
         found = []
-        for k in near[np.argsort(gaps[near], kind="stable")]:
-            a, b = int(self._robot[k]), int(self._world[k])
-            distance = mujoco.mj_geomDistance(
-                self.model, data, a, b, self.detection_distance, self._fromto
-            )
+        model, detection, fromto_buffer = self.model, self.detection_distance, self._fromto
+        for k in near[np.argsort(gaps[near], kind="stable")].tolist():
+            a, b = self._pair_list[k]
+            distance = mujoco.mj_geomDistance(model, data, a, b, detection, fromto_buffer)
             if distance < self.detection_distance:
-                found.append((distance, a, b, self._fromto.copy()))
+                found.append((distance, a, b, fromto_buffer.copy()))
         if not found:
             return None
         found.sort(key=lambda item: item[0])
@@ -114,10 +130,9 @@ class CollisionAvoidanceLimit(Limit):
             rows.append(normal @ jacobian)
             gap = max(distance - self.minimum_distance, 0.0)
             bounds.append(self.gain * gap / configuration.dt)
-            names.append(f"{self._names[a]}/{self._names[b]}")
             self.active_pairs.append((a, b))
             self.active_distances.append(float(distance))
-        return Inequalities(np.array(rows), np.array(bounds), tuple(names))
+        return Inequalities(np.array(rows), np.array(bounds))
 
 
 def _normal(

@@ -13,6 +13,7 @@ class VelocityLimit(Limit):
 
     def __init__(self, limit: np.ndarray) -> None:
         self.limit = np.asarray(limit, dtype=float)
+        self._box = Box(-self.limit, self.limit)
 
     def box(self, configuration: Configuration) -> Box:
-        return Box(-self.limit, self.limit)
+        return self._box
