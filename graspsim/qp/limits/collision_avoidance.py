@@ -70,35 +70,51 @@ class CollisionAvoidanceLimit(Limit):
         self._world_geoms, self._world_index = np.unique(self._world, return_inverse=True)
         self._aabb_centre = model.geom_aabb[self._world_geoms, :3]
         self._aabb_half = model.geom_aabb[self._world_geoms, 3:]
-        self._rbound = model.geom_rbound[self._robot]
-        # Static world geoms (the table) never move: their boxes are computed once.
-        self._moving = model.body_weldid[model.geom_bodyid[self._world_geoms]] != 0
-        self._static_boxes: tuple[np.ndarray, np.ndarray] | None = None
+        # The broad phase works on a (robot geom × world geom) table and reads the pairs out.
+        self._robot_geoms, self._robot_index = np.unique(self._robot, return_inverse=True)
+        reach = model.geom_rbound[self._robot_geoms] + detection_distance
+        self._reach2 = (reach * reach)[self._robot_index]
+        # Static world geoms (the table) never move: their boxes are computed once, the moving
+        # ones' (the object's) rows of the same buffers every call.
+        moving = model.body_weldid[model.geom_bodyid[self._world_geoms]] != 0
+        self._moving = np.flatnonzero(moving)
+        self._moving_geoms = self._world_geoms[self._moving]
+        self._moving_centre = self._aabb_centre[self._moving][:, :, None]
+        self._moving_half = self._aabb_half[self._moving][:, :, None]
+        self._centre: np.ndarray | None = None
+        self._half = np.zeros((len(self._world_geoms), 3))
         self._pair_list = [(int(a), int(b)) for a, b in self.pairs]
         self._fromto = np.zeros(6)
         #: The pairs of the last call's rows and their distances (for records and tests).
         self.active_pairs: list[tuple[int, int]] = []
         self.active_distances: list[float] = []
 
-    def gaps(self, data: mujoco.MjData) -> np.ndarray:
-        """Lower bounds of every pair's distance (broad phase): robot geom bounding sphere
-        against the world geom's bounding box in the world frame."""
-        if self._static_boxes is None:
-            self._static_boxes = self._boxes(data, np.ones(len(self._world_geoms), dtype=bool))
-        centre, half = self._static_boxes
-        if self._moving.any():
-            centre, half = centre.copy(), half.copy()
-            centre[self._moving], half[self._moving] = self._boxes(data, self._moving)
-        offset = np.abs(data.geom_xpos[self._robot] - centre[self._world_index])
-        outside = np.maximum(offset - half[self._world_index], 0.0)
-        return np.linalg.norm(outside, axis=1) - self._rbound
+    def near(self, data: mujoco.MjData) -> np.ndarray:
+        """Indices of the pairs that may be closer than the detection distance (broad phase): a
+        robot geom's bounding sphere against the world geom's bounding box in the world frame,
+        compared squared, vectorised over every pair."""
+        if self._centre is None:
+            self._centre, self._half = self._boxes(data)
+        centre, half = self._centre, self._half
+        if len(self._moving):
+            rotation = data.geom_xmat[self._moving_geoms].reshape(-1, 3, 3)
+            centre[self._moving] = (
+                data.geom_xpos[self._moving_geoms] + (rotation @ self._moving_centre)[:, :, 0]
+            )
+            half[self._moving] = (np.abs(rotation) @ self._moving_half)[:, :, 0]
+        position = data.geom_xpos[self._robot_geoms]
+        outside = np.abs(position[:, None, :] - centre[None, :, :]) - half[None, :, :]
+        np.maximum(outside, 0.0, out=outside)
+        squared = np.einsum("rwk,rwk->rw", outside, outside)
+        return np.flatnonzero(squared[self._robot_index, self._world_index] < self._reach2)
 
-    def _boxes(self, data: mujoco.MjData, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World-frame axis-aligned boxes (centre, half sizes) of the world geoms ``which``."""
-        geoms = self._world_geoms[which]
-        rotation = data.geom_xmat[geoms].reshape(-1, 3, 3)
-        centre = data.geom_xpos[geoms] + (rotation @ self._aabb_centre[which][:, :, None])[:, :, 0]
-        half = (np.abs(rotation) @ self._aabb_half[which][:, :, None])[:, :, 0]
+    def _boxes(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+        """World-frame axis-aligned boxes (centre, half sizes) of every world geom."""
+        rotation = data.geom_xmat[self._world_geoms].reshape(-1, 3, 3)
+        centre = (
+            data.geom_xpos[self._world_geoms] + (rotation @ self._aabb_centre[:, :, None])[:, :, 0]
+        )
+        half = (np.abs(rotation) @ self._aabb_half[:, :, None])[:, :, 0]
         return centre, half
 
     def names(self) -> list[str]:
@@ -108,15 +124,14 @@ class CollisionAvoidanceLimit(Limit):
 
     def inequalities(self, configuration: Configuration) -> Inequalities | None:
         data = configuration.data
-        gaps = self.gaps(data)
-        near = np.flatnonzero(gaps < self.detection_distance)
+        near = self.near(data)
         self.active_pairs, self.active_distances = [], []
         if not len(near):
             return None
         rows, bounds = [], []
         found = []
         model, detection, fromto_buffer = self.model, self.detection_distance, self._fromto
-        for k in near[np.argsort(gaps[near], kind="stable")].tolist():
+        for k in near.tolist():
             a, b = self._pair_list[k]
             distance = mujoco.mj_geomDistance(model, data, a, b, detection, fromto_buffer)
             if distance < self.detection_distance:
