@@ -63,6 +63,11 @@ def build_parser() -> OneLineParser:
     parser.add_argument(
         "--resume", action="store_true", help="continue an interrupted comparison in OUT"
     )
+    parser.add_argument(
+        "--no-avoidance",
+        action="store_true",
+        help="the paper's procedure: no collision avoidance in the hybrid layer",
+    )
     add_max_ticks_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser
@@ -134,7 +139,11 @@ def main(argv: list[str] | None = None) -> int:
         for name, (obj, contacts) in EXPERIMENTS.items():
             for law in LAWS_COMPARED:
                 config = TrialConfig(
-                    object=obj, contacts=contacts, law=law, max_ticks=args.max_ticks
+                    object=obj,
+                    contacts=contacts,
+                    law=law,
+                    max_ticks=args.max_ticks,
+                    avoidance=not args.no_avoidance,
                 )
                 label = name if law == DEFAULT_LAW else f"{name}_{law}"
                 summary = run_batch(
