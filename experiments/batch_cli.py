@@ -10,7 +10,13 @@ from pathlib import Path
 
 from controllers import LAWS
 from experiments.batch import run_batch
-from experiments.cli import OneLineParser, add_max_ticks_argument, non_negative_int, positive_int
+from experiments.cli import (
+    OneLineParser,
+    add_max_ticks_argument,
+    non_negative_int,
+    output_path,
+    positive_int,
+)
 from experiments.records import RECORDS, BatchError
 from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
 from graspsim.trial import TrialConfig
@@ -39,7 +45,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
     )
     parser.add_argument(
         "--out",
-        type=Path,
+        type=output_path,
         help="output folder (default out/<experiment name>, e.g. out/towel_roll_2)",
     )
     parser.add_argument(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import NoReturn
 
 from graspsim.model_files import OBJECTS
@@ -59,6 +60,14 @@ def positive_float(value: str) -> float:
     if not (number > 0 and number < float("inf")):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {value}")
     return number
+
+
+def output_path(value: str) -> Path:
+    """argparse type for an output folder or file: not empty (an empty name would be the
+    current folder)."""
+    if not value.strip():
+        raise argparse.ArgumentTypeError("an empty name is not an output (it would be '.')")
+    return Path(value)
 
 
 def add_max_ticks_argument(parser: argparse.ArgumentParser) -> None:

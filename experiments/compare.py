@@ -19,7 +19,13 @@ import sys
 from pathlib import Path
 
 from experiments.batch import run_batch
-from experiments.cli import OneLineParser, add_max_ticks_argument, non_negative_int, positive_int
+from experiments.cli import (
+    OneLineParser,
+    add_max_ticks_argument,
+    non_negative_int,
+    output_path,
+    positive_int,
+)
 from experiments.records import BatchError
 from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
 from graspsim.trial import TrialConfig
@@ -58,7 +64,7 @@ def build_parser() -> OneLineParser:
         help=f"parallel worker processes (default: all {os.cpu_count()} cores)",
     )
     parser.add_argument(
-        "--out", type=Path, default=Path("out/compare"), help="output folder (out/compare)"
+        "--out", type=output_path, default=Path("out/compare"), help="output folder (out/compare)"
     )
     parser.add_argument(
         "--resume", action="store_true", help="continue an interrupted comparison in OUT"

@@ -11,6 +11,7 @@ Prints the outcome, controller ticks, initial and final hand orientation and the
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from experiments.cli import (
     add_max_ticks_argument,
     non_negative_int,
     object_name,
+    output_path,
     positive_float,
 )
 from graspsim.trial import TrialConfig, run_trial
@@ -73,24 +75,33 @@ def build_parser() -> OneLineParser:
         action="store_true",
         help="the paper's procedure: no collision avoidance in the hybrid layer",
     )
-    parser.add_argument("--rerun", type=Path, help="write a rerun trace (.rrd) here")
-    parser.add_argument("--out", type=Path, help="write the trial record (JSON) here")
+    parser.add_argument("--rerun", type=output_path, help="write a rerun trace (.rrd) here")
+    parser.add_argument("--out", type=output_path, help="write the trial record (JSON) here")
     return parser
 
 
 def _writable(path: Path | None, parser: OneLineParser) -> None:
+    """Refuse, before the trial runs, an output that cannot be written or would overwrite a file
+    (nothing is created here: an interrupted trial leaves no empty file behind)."""
     if path is None:
         return
-    if path.exists() and path.is_dir():
-        parser.error(f"{path} is a directory")
+    if not str(path) or path.is_dir():
+        parser.error(f"{path or repr('')} is a folder, not a file")
+    if path.exists():
+        parser.error(f"{path} exists: remove it or choose another name (it is not overwritten)")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         parser.error(f"folder {parent} does not exist")
-    try:
-        with open(path, "a"):
-            pass
-    except OSError as error:
-        parser.error(f"cannot write {path}: {error.strerror}")
+    if not os.access(parent, os.W_OK):
+        parser.error(f"cannot write in folder {parent}")
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary file beside ``path``, then rename it into place: a kill
+    leaves either no file or the whole one."""
+    temporary = path.with_name(f".{path.name}.tmp")
+    temporary.write_text(text)
+    os.replace(temporary, path)
 
 
 def _config(args) -> TrialConfig:
@@ -117,17 +128,39 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         parser.error(str(error))
     record = run_trial(config, args.seed)
-    print(
+    # The files first, then the report: a closed pipe on stdout must not lose them.
+    written = []
+    if args.out:
+        _write_atomically(args.out, json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n")
+        written.append(f"record: {args.out}")
+    if args.rerun:
+        from graspsim.recording import write_trace
+
+        temporary = args.rerun.with_name(f".{args.rerun.stem}.tmp{args.rerun.suffix}")
+        write_trace(record, config, temporary)
+        os.replace(temporary, args.rerun)
+        written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
+    try:
+        print(_report(record))
+        for line in written:
+            print(line)
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. "| head -1": the files are written, stop printing quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 0
+
+
+def _report(record) -> str:
+    """The lines printed about a finished trial."""
+    lines = [
         f"{record.object} contacts={record.contacts} law={record.law}"
         f"{' (oracle curvature)' if record.oracle_curvature else ''} seed={record.seed}: "
         f"{record.outcome}{f' ({record.reason})' if record.reason else ''}"
-        f" after {record.ticks} ticks"
-    )
-    print(
+        f" after {record.ticks} ticks",
         f"orientation {record.orientation_initial:.3f} -> {record.orientation_final:.3f} rad; "
         f"eps_f {record.eps_f_final:.3g}, eps_m {record.eps_m_final:.3g} (ground truth); "
-        f"wall {record.wall_s:.2f} s"
-    )
+        f"wall {record.wall_s:.2f} s",
+    ]
     if record.lift is not None:
         lift = record.lift
         epsilon = "n/a" if record.epsilon is None else f"{record.epsilon:.3g}"
@@ -137,16 +170,8 @@ def main(argv: list[str] | None = None) -> int:
             held = "held" if lift["held"] else "NOT held"
             slip = f"{lift['slip_m'] * 1000:.1f} mm, {np.degrees(lift['slip_rad']):.1f} deg"
             outcome = f"{held} (slip {slip})"
-        print(f"validation: Ferrari-Canny epsilon {epsilon}; lift {outcome}")
-    if args.out:
-        args.out.write_text(json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n")
-        print(f"record: {args.out}")
-    if args.rerun:
-        from graspsim.recording import write_trace
-
-        write_trace(record, config, args.rerun)
-        print(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
-    return 0
+        lines.append(f"validation: Ferrari-Canny epsilon {epsilon}; lift {outcome}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -152,6 +152,16 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, main, argv):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("main", [towel_roll.main, compare.main])
+def test_an_empty_out_is_refused_not_the_current_folder(tmp_path, capsys, monkeypatch, main):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--trials", "1", "--out", "", *FAST])
+    assert exit_info.value.code == 2
+    assert "empty" in _one_error_line(capsys)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys):
     blocker = tmp_path / "file.txt"
     blocker.write_text("not a folder")

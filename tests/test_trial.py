@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -66,6 +69,37 @@ def test_rerun_trace_has_scene_contacts_and_series(converging_record, tmp_path):
     eps_rows = sum(c.num_rows for c in chunks if str(c.entity_path) == "/residuals/eps_f/true")
     # One row per tick on which the true contacts gave a residual (NaN ticks are not logged).
     assert eps_rows == np.isfinite(record.history["eps_f_true"]).sum() > 0
+
+
+def test_trial_command_refuses_to_overwrite_and_leaves_nothing_behind(tmp_path, capsys):
+    existing = tmp_path / "record.json"
+    existing.write_text("keep me\n")
+    with pytest.raises(SystemExit) as exit_info:
+        trial_main(["--max-ticks", "5", "--out", str(existing)])
+    assert exit_info.value.code == 2
+    assert existing.read_text() == "keep me\n"
+    assert "exists" in capsys.readouterr().err
+    # A refused run (here a bad rate, found after the output checks) creates no empty file.
+    fresh = tmp_path / "fresh.json"
+    with pytest.raises(SystemExit):
+        trial_main(["--rate", "33", "--out", str(fresh), "--rerun", str(tmp_path / "t.rrd")])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["record.json"]
+
+
+def test_trial_command_survives_a_closed_pipe(tmp_path):
+    """``python -m experiments.trial ... | head -1``: the record is written, no traceback."""
+    out = tmp_path / "record.json"
+    command = [sys.executable, "-m", "experiments.trial", "--max-ticks", "5", "--out", str(out)]
+    environment = {**os.environ, "PYTHONUNBUFFERED": ""}  # buffered, as in a user's shell
+    environment.pop("PYTHONUNBUFFERED")
+    with subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=environment
+    ) as process:
+        process.stdout.close()  # the reader is gone before the trial prints anything
+        stderr = process.stderr.read().decode()
+        process.wait(timeout=120)
+    assert "Traceback" not in stderr and "BrokenPipe" not in stderr, stderr
+    assert json.loads(out.read_text())["seed"] == 0
 
 
 def test_trial_command_writes_record(tmp_path, capsys):
