@@ -36,6 +36,11 @@ class RobotKinematics:
         self.data = self.model.createData()
         self.base = pin.SE3(quat_wxyz_to_matrix(base_quat), np.asarray(base_pos, dtype=float))
         self._base_rot6 = np.kron(np.eye(2), self.base.rotation)
+        # The scenes put the robot at the world origin: then the base transform is skipped (an
+        # exact identity, so the results are the same to the bit).
+        self._base_is_identity = bool(
+            np.array_equal(self.base.rotation, np.eye(3)) and not self.base.translation.any()
+        )
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
 
@@ -52,13 +57,15 @@ class RobotKinematics:
         pin.updateFramePlacements(self.model, self.data)
 
     def placement(self, frame: int) -> pin.SE3:
-        """World placement of ``frame`` after :meth:`update`."""
+        """World placement of ``frame`` after :meth:`update` (valid until the next update)."""
+        if self._base_is_identity:
+            return self.data.oMf[frame]
         return self.base * self.data.oMf[frame]
 
     def jacobian(self, frame: int) -> np.ndarray:
         """``6 x nv`` world-aligned Jacobian [linear; angular] of ``frame``'s origin."""
         jac = pin.getFrameJacobian(self.model, self.data, frame, pin.LOCAL_WORLD_ALIGNED)
-        return self._base_rot6 @ jac
+        return jac if self._base_is_identity else self._base_rot6 @ jac
 
     def solve_ik(
         self,
