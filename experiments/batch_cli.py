@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -12,7 +11,9 @@ from controllers import LAWS
 from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
+    add_avoidance_argument,
     add_max_ticks_argument,
+    add_workers_argument,
     non_negative_int,
     output_path,
     positive_int,
@@ -37,12 +38,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
         default=DEFAULT_LAW,
         help=f"grasp control law (default {DEFAULT_LAW}, eq. 25, the paper's experiments)",
     )
-    parser.add_argument(
-        "--workers",
-        type=positive_int,
-        default=os.cpu_count() or 1,
-        help=f"parallel worker processes (default: all {os.cpu_count()} cores)",
-    )
+    add_workers_argument(parser)
     parser.add_argument(
         "--out",
         type=output_path,
@@ -63,12 +59,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
         action="store_true",
         help="the object stands free on the table during synthesis instead of being held",
     )
-    parser.add_argument(
-        "--no-avoidance",
-        action="store_true",
-        help="the paper's procedure: no collision avoidance in the hybrid layer (a palm or "
-        "finger-link contact still stops the trial); default: avoidance on",
-    )
+    add_avoidance_argument(parser)
     parser.add_argument(
         "--quiet", action="store_true", help="no progress bar (the final summary is still printed)"
     )

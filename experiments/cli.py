@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import NoReturn
@@ -68,6 +69,28 @@ def output_path(value: str) -> Path:
     if not value.strip():
         raise argparse.ArgumentTypeError("an empty name is not an output (it would be '.')")
     return Path(value)
+
+
+def add_workers_argument(parser: argparse.ArgumentParser, default: int | None = None) -> None:
+    """The shared ``--workers`` flag: parallel trial processes (default: every core)."""
+    cores = os.cpu_count() or 1
+    default = cores if default is None else default
+    parser.add_argument(
+        "--workers",
+        type=positive_int,
+        default=default,
+        help=f"parallel worker processes (default {default}; this machine has {cores} cores)",
+    )
+
+
+def add_avoidance_argument(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--no-avoidance`` flag: the paper's procedure."""
+    parser.add_argument(
+        "--no-avoidance",
+        action="store_true",
+        help="the paper's procedure: no collision avoidance in the hybrid layer (a palm or "
+        "finger-link contact still stops the trial); default: avoidance on",
+    )
 
 
 def add_max_ticks_argument(parser: argparse.ArgumentParser) -> None:

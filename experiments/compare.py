@@ -14,14 +14,15 @@ interrupted comparison.
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 
 from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
+    add_avoidance_argument,
     add_max_ticks_argument,
+    add_workers_argument,
     non_negative_int,
     output_path,
     positive_int,
@@ -57,23 +58,14 @@ def build_parser() -> OneLineParser:
     parser.add_argument(
         "--seed", type=non_negative_int, default=0, help="base seed, as in the experiments"
     )
-    parser.add_argument(
-        "--workers",
-        type=positive_int,
-        default=os.cpu_count() or 1,
-        help=f"parallel worker processes (default: all {os.cpu_count()} cores)",
-    )
+    add_workers_argument(parser)
     parser.add_argument(
         "--out", type=output_path, default=Path("out/compare"), help="output folder (out/compare)"
     )
     parser.add_argument(
         "--resume", action="store_true", help="continue an interrupted comparison in OUT"
     )
-    parser.add_argument(
-        "--no-avoidance",
-        action="store_true",
-        help="the paper's procedure: no collision avoidance in the hybrid layer",
-    )
+    add_avoidance_argument(parser)
     add_max_ticks_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser

@@ -18,7 +18,13 @@ from dataclasses import asdict
 
 import numpy as np
 
-from experiments.cli import OneLineParser, non_negative_int, positive_int
+from experiments.cli import (
+    OneLineParser,
+    add_avoidance_argument,
+    add_workers_argument,
+    non_negative_int,
+    positive_int,
+)
 from experiments.summary import trial_seed
 from graspsim.contact_quality import ContactQuality, contact_quality
 from graspsim.trial import TrialConfig, run_trial
@@ -44,8 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--trials", type=positive_int, default=4, help="trials per object")
     parser.add_argument("--seed", type=non_negative_int, default=5, help="base seed (default 5)")
-    parser.add_argument("--workers", type=positive_int, default=2, help="processes (default 2)")
-    parser.add_argument("--no-avoidance", action="store_true", help="the paper's procedure")
+    add_workers_argument(parser)
+    add_avoidance_argument(parser)
     args = parser.parse_args(argv)
     jobs = [
         (name, trial_seed(args.seed, i), not args.no_avoidance)

@@ -6,12 +6,11 @@ experiment under both procedures, and their regeneration.
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
 from experiments.batch import run_batch, write_json
-from experiments.cli import OneLineParser, positive_int
+from experiments.cli import OneLineParser, add_workers_argument
 from experiments.records import RECORDS, read_records
 from experiments.summary import Experiment
 from graspsim.trial import TrialConfig
@@ -79,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         help=f"rerun the reduced runs (seeds 0..{REGRESSION_TRIALS - 1} of each experiment) "
         "and overwrite tests/reference/*.json",
     )
-    parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1)
+    add_workers_argument(parser)
     args = parser.parse_args(argv)
     if not args.regenerate_references:
         parser.error("nothing to do: pass --regenerate-references (see --help)")

@@ -20,6 +20,7 @@ import numpy as np
 from controllers import LAWS
 from experiments.cli import (
     OneLineParser,
+    add_avoidance_argument,
     add_max_ticks_argument,
     non_negative_int,
     object_name,
@@ -70,11 +71,7 @@ def build_parser() -> OneLineParser:
         action="store_true",
         help="the object stands free during synthesis instead of being held in place",
     )
-    parser.add_argument(
-        "--no-avoidance",
-        action="store_true",
-        help="the paper's procedure: no collision avoidance in the hybrid layer",
-    )
+    add_avoidance_argument(parser)
     parser.add_argument("--rerun", type=output_path, help="write a rerun trace (.rrd) here")
     parser.add_argument("--out", type=output_path, help="write the trial record (JSON) here")
     return parser

@@ -30,7 +30,7 @@ inverting the scaled rotation,
 
 With ``τ_n = 0`` this is the classic line-of-action construction (the line of ``f`` intersected
 with the sphere, on the side the force pushes into). No iteration is needed: the per-tick cost
-is a few dozen vectorised numpy operations for the three fingers together (about 30 µs).
+is a few dozen vectorised numpy operations for the three fingers together.
 
 The object's OUTWARD normal at the contact is ``−s`` (docs/design.md convention), the pressing
 force is ``N = −f·s = −a F ≥ 0``.

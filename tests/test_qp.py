@@ -14,11 +14,10 @@ from graspsim.kinematics import RobotKinematics
 from graspsim.posing import arm_configuration_for_palm, look_at_rotation
 from graspsim.qp import Configuration, Problem, QPSolver, assemble, box_active_set
 from graspsim.qp.limits import (
-    CollisionAvoidanceLimit,
     JointPositionLimit,
     LockedJoints,
     VelocityLimit,
-    collision_pairs,
+    avoidance_for_scene,
 )
 from graspsim.qp.tasks import (
     ContactTrackingTask,
@@ -174,23 +173,8 @@ class _Robot:
         self.robot = self.scene.robot
         self.kin = RobotKinematics()
         self.config = Configuration(self.kin, self.robot, self.model, self.data, dt=0.02)
-        table = [
-            g
-            for g in np.flatnonzero(self.scene.environment_geom_mask)
-            if self.model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
-        ]
-        pairs = collision_pairs(
-            self.model,
-            self.robot.robot_geoms,
-            self.robot.tip_geoms,
-            self.scene.object_geoms,
-            np.array(table),
-        )
-        frames = np.full(self.model.ngeom, -1)
-        for g in self.robot.robot_geoms:
-            frames[g] = self.kin.frame_id(self.model.body(self.model.geom_bodyid[g]).name)
-        self.pairs = pairs
-        self.avoidance = CollisionAvoidanceLimit(self.model, pairs, frames)
+        self.avoidance = avoidance_for_scene(self.scene, self.kin)
+        self.pairs = self.avoidance.pairs
         actuated = self.robot.actuated_joints
         self.limits = [
             VelocityLimit(np.full(N, 2.0)),

@@ -1,11 +1,11 @@
 """The robot's state as the hybrid layer sees it on one tick: encoders, kinematics, the model.
 
 Like mink's ``Configuration``: one object the tasks and limits read, updated once per tick. It
-holds the 15 joint positions from the encoders, the actuated joints' position targets (the
-integrator's state, which the QP's velocities move), the Pinocchio kinematics at the encoder
-reading (frame placements and Jacobians, cached for the tick), and MuJoCo's model and data for
-the distance queries of :mod:`graspsim.qp.limits.collision_avoidance` (the robot's geoms there
-are at the same encoder reading; the object's pose is the one vision reports).
+holds the actuated joints' position targets (the integrator's state, which the QP's velocities
+move), the Pinocchio kinematics at the encoder reading (frame placements and Jacobians, cached
+for the tick), and MuJoCo's model and data for the distance queries of
+:mod:`graspsim.qp.limits.collision_avoidance` (the robot's geoms there are at the same encoder
+reading; the object's pose is the one vision reports).
 """
 
 from __future__ import annotations
@@ -37,15 +37,13 @@ class Configuration:
         #: ``(15, n)`` robot joint velocities of the QP's variables (the MJCF's couplings).
         self.coupling = robot.coupling
         self.n = robot.n_actuated
-        self.q = np.zeros(kinematics.model.nq)
         self.q_target = np.zeros(self.n)
         self._jacobians: dict[int, np.ndarray] = {}
 
     def update(self, q_target: np.ndarray) -> None:
         """Read the encoders from MuJoCo's state and recompute the kinematics (once per tick)."""
-        self.q = self.data.qpos[self.robot.robot_qpos]
         self.q_target = q_target
-        self.kinematics.update(self.q)
+        self.kinematics.update(self.data.qpos[self.robot.robot_qpos])
         self._jacobians.clear()
 
     def frame_jacobian(self, frame: int) -> np.ndarray:

@@ -4,15 +4,15 @@
     subject to low <= x <= high        (the intersection of every box limit)
                G x <= h                (every inequality limit's rows, stacked)
 
-Three paths, fastest first, each exact for the problem it accepts:
+Four paths, fastest first, each exact for the problem it accepts:
 
 1. **unconstrained**: the minimiser of the cost (one n × n solve) when it satisfies every bound
    and row (a bound violated by less than ``BOUND_TOLERANCE`` is clipped);
 2. **box**: a primal active set on the bounds (:func:`box_active_set`) when no inequality row
    exists or its solution also satisfies them;
 3. **active_set**: quadprog's dense dual active-set method (Goldfarb-Idnani, the solver behind
-   qpsolvers' "quadprog" backend) when an inequality row bites: exact, about 20 µs for this
-   size, against a few hundred for an OSQP update and solve;
+   qpsolvers' "quadprog" backend) when an inequality row bites: exact, and at this size much
+   cheaper than an OSQP update and solve (``benchmarks/bench_avoidance.py`` times it);
 4. **osqp**: a persistent ``osqp.OSQP`` (the solver behind qpsolvers' "osqp" backend) when the
    others fail (quadprog refuses a problem it finds inconsistent or not positive definite, or
    the box active set does not settle), with the constraint matrix ``[I; G]`` padded to a fixed
@@ -53,20 +53,14 @@ class Solution:
 
     Attributes:
         x: ``(n,)`` velocities of the QP's variables (the actuated joints).
-        path: "unconstrained", "box", "active_set" or "osqp".
-        rows: number of inequality rows in the problem.
+        path: "unconstrained", "box", "active_set" or "osqp" (anything but "unconstrained":
+            a bound or a row shaped the solution).
         active_rows: rows the solution holds at their bound (within ``ROW_TOLERANCE``).
     """
 
     x: np.ndarray
     path: str
-    rows: int
     active_rows: int
-
-    @property
-    def bounded(self) -> bool:
-        """Whether a bound or a row shaped the solution (it is not the unconstrained one)."""
-        return self.path != "unconstrained"
 
 
 @dataclass(frozen=True)
@@ -161,7 +155,7 @@ class QPSolver:
             x = np.linalg.solve(hessian, -linear)
         except np.linalg.LinAlgError:  # not positive definite: only OSQP takes it
             x = self._osqp_solve(problem)
-            return Solution(x, "osqp", rows, _active(matrix, bound, x))
+            return Solution(x, "osqp", _active(matrix, bound, x))
         path = "unconstrained"
         if np.any(x < low - BOUND_TOLERANCE) or np.any(x > high + BOUND_TOLERANCE):
             settled = box_active_set(hessian, linear, low, high, x, self.box_iterations)
@@ -178,7 +172,7 @@ class QPSolver:
             x = x if settled is None else settled
         if path == "osqp":
             x = self._osqp_solve(problem)
-        return Solution(x, path, rows, _active(matrix, bound, x))
+        return Solution(x, path, _active(matrix, bound, x))
 
     def _osqp_solve(self, problem: Problem) -> np.ndarray:
         n, rows = self.n, len(problem.bound)

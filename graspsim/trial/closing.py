@@ -24,11 +24,6 @@ class Preparation:
     start_failure: str = ""
     stop: Stop | None = None
 
-    @property
-    def ready(self) -> bool:
-        """Control can start."""
-        return not self.start_failure and self.stop is None
-
 
 def close(robot: TrialRobot) -> Stop | None:
     """Close every finger until each (virtual) finger senses contact; None when they do, else

@@ -25,8 +25,8 @@ LIFT_MAX_SLIP_M = 0.01
 LIFT_MAX_SLIP_RAD = np.radians(10.0)
 #: The lift test adds MuJoCo's no-slip solver pass (``noslip_iterations``) to the scene's
 #: physics: a held grasp should stick as Coulomb friction would, where the regularised friction
-#: of the main solver lets a tangential load well inside the cone creep. Measured on the
-#: 58-trial towel roll (2 contacts, narrow starts): 46 of 55 converged grasps held with it.
+#: of the main solver lets a tangential load well inside the cone creep. With it, 49 of the 52
+#: converged grasps of the 58-trial towel roll (``python -m experiments.towel_roll``) hold.
 LIFT_NOSLIP_ITERATIONS = 10
 
 

@@ -29,10 +29,9 @@ TARE_SETTLE_S = 0.2
 
 @dataclass(frozen=True)
 class Placement:
-    """A placement's result: the pre-grasp drawn and the arm pose reaching it, or why none."""
+    """A placement's result: the pre-grasp the hand was put at, or why none was found."""
 
     pregrasp: PreGrasp | None
-    arm: np.ndarray | None
     reason: str = ""
 
     @property
@@ -93,9 +92,9 @@ def place(robot: TrialRobot, rng: np.random.Generator) -> Placement:
             break
     else:
         reason = f"no reachable, collision-free pre-grasp pose in {PREGRASP_DRAWS} draws"
-        return Placement(None, None, reason)
+        return Placement(None, reason)
     scene.hold_object(cfg.hold_object)
     robot.hold(arm, pre.spread)
     robot.settle(TARE_SETTLE_S)
     robot.sensor.tare(data)
-    return Placement(pre, arm)
+    return Placement(pre)

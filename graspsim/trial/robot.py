@@ -26,7 +26,7 @@ from graspsim.qp.limits import (
     JointPositionLimit,
     LockedJoints,
     VelocityLimit,
-    collision_pairs,
+    avoidance_for_scene,
 )
 from graspsim.qp.tasks import (
     ContactTrackingTask,
@@ -103,22 +103,9 @@ class TrialRobot:
             self.limits.append(LockedJoints([self.spread_var], n))
         self.avoidance: CollisionAvoidanceLimit | None = None
         if cfg.avoidance:
-            scene = self.scene
-            table = [
-                g
-                for g in np.flatnonzero(scene.environment_geom_mask)
-                if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
-            ]
-            pairs = collision_pairs(
-                model, robot.robot_geoms, robot.tip_geoms, scene.object_geoms, np.array(table)
-            )
-            frames = np.full(model.ngeom, -1)
-            for g in robot.robot_geoms:
-                frames[g] = self.kin.frame_id(model.body(model.geom_bodyid[g]).name)
-            self.avoidance = CollisionAvoidanceLimit(
-                model,
-                pairs,
-                frames,
+            self.avoidance = avoidance_for_scene(
+                self.scene,
+                self.kin,
                 minimum_distance=cfg.avoidance_distance,
                 detection_distance=cfg.avoidance_detection,
                 gain=cfg.avoidance_gain,

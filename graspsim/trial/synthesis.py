@@ -193,7 +193,6 @@ def _record(
             "sensed_active": sensed.active.copy(),
             "sensed_forces": sensed.force_world.copy(),
             "commanded_velocities": commanded,
-            "qp_bounded": robot.qp_path != "unconstrained",
             "qp_path": robot.qp_path,
             "avoidance_rows": robot.avoidance_rows,
             "mode": mode,

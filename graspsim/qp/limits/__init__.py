@@ -1,7 +1,11 @@
 """Limits of the hybrid layer: each contributes bounds or inequality rows to the tick's QP."""
 
 from graspsim.qp.limits.base import Box, Inequalities, Limit
-from graspsim.qp.limits.collision_avoidance import CollisionAvoidanceLimit, collision_pairs
+from graspsim.qp.limits.collision_avoidance import (
+    CollisionAvoidanceLimit,
+    avoidance_for_scene,
+    collision_pairs,
+)
 from graspsim.qp.limits.joint_position_limit import JointPositionLimit
 from graspsim.qp.limits.locked_joints import LockedJoints
 from graspsim.qp.limits.velocity_limit import VelocityLimit
@@ -14,5 +18,6 @@ __all__ = [
     "Limit",
     "LockedJoints",
     "VelocityLimit",
+    "avoidance_for_scene",
     "collision_pairs",
 ]

@@ -19,11 +19,10 @@ class Box:
 
 @dataclass(frozen=True)
 class Inequalities:
-    """``G x <= h``; ``names`` says what each row keeps apart (for records and traces)."""
+    """``G x <= h``."""
 
     matrix: np.ndarray
     bound: np.ndarray
-    names: tuple[str, ...] = ()
 
 
 class Limit:

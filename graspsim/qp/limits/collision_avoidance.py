@@ -14,8 +14,9 @@ approach once inside ``d_min``; x = 0 always satisfies it, so the QP stays feasi
 only for pairs closer than the detection distance, at most ``max_rows`` of them (the nearest),
 so that the persistent solver keeps its sparsity pattern.
 
-Pairs: every robot geom that is not a fingertip pad against every object geom (the pads are
-meant to touch the object), and every robot geom on a moving body against the table's geoms.
+Pairs: every robot geom on a moving body that is not a fingertip pad against every object geom
+(the pads are meant to touch the object), and every robot geom on a moving body against the
+table's geoms.
 The floor (a plane 0.76 m below the table top, out of the hand's reach) is left out.
 
 Only the robot's model at its encoder reading and the object's model at its pose as known from
@@ -29,8 +30,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from graspsim.kinematics import RobotKinematics
 from graspsim.qp.configuration import Configuration
 from graspsim.qp.limits.base import Inequalities, Limit
+from graspsim.scene import Scene
 
 #: Defaults: distance kept (m), distance below which a pair gets a row (m), damper gain (0..1].
 MINIMUM_DISTANCE = 0.003
@@ -82,12 +85,11 @@ class CollisionAvoidanceLimit(Limit):
         self._moving_centre = self._aabb_centre[self._moving][:, :, None]
         self._moving_half = self._aabb_half[self._moving][:, :, None]
         self._centre: np.ndarray | None = None
-        self._half = np.zeros((len(self._world_geoms), 3))
+        self._half: np.ndarray | None = None
         self._pair_list = [(int(a), int(b)) for a, b in self.pairs]
         self._fromto = np.zeros(6)
-        #: The pairs of the last call's rows and their distances (for records and tests).
+        #: The pairs of the last call's rows (for the record's ``reason``).
         self.active_pairs: list[tuple[int, int]] = []
-        self.active_distances: list[float] = []
 
     def near(self, data: mujoco.MjData) -> np.ndarray:
         """Indices of the pairs that may be closer than the detection distance (broad phase): a
@@ -125,7 +127,7 @@ class CollisionAvoidanceLimit(Limit):
     def inequalities(self, configuration: Configuration) -> Inequalities | None:
         data = configuration.data
         near = self.near(data)
-        self.active_pairs, self.active_distances = [], []
+        self.active_pairs = []
         if not len(near):
             return None
         rows, bounds = [], []
@@ -140,24 +142,16 @@ class CollisionAvoidanceLimit(Limit):
             return None
         found.sort(key=lambda item: item[0])
         for distance, a, b, fromto in found[: self.max_rows]:
-            normal = _normal(self.model, data, distance, fromto, a, b)
+            normal = _normal(data, distance, fromto, a, b)
             jacobian = configuration.point_jacobian(int(self.frames[a]), fromto[:3])
             rows.append(normal @ jacobian)
             gap = max(distance - self.minimum_distance, 0.0)
             bounds.append(self.gain * gap / configuration.dt)
             self.active_pairs.append((a, b))
-            self.active_distances.append(float(distance))
         return Inequalities(np.array(rows), np.array(bounds))
 
 
-def _normal(
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    distance: float,
-    fromto: np.ndarray,
-    a: int,
-    b: int,
-) -> np.ndarray:
+def _normal(data: mujoco.MjData, distance: float, fromto: np.ndarray, a: int, b: int) -> np.ndarray:
     """Unit normal from geom ``a`` towards geom ``b``: the witness segment divided by the signed
     distance (the segment points from b into a when they overlap); the centres' direction when
     the segment is degenerate (touching)."""
@@ -166,6 +160,27 @@ def _normal(
         return segment / distance
     direction = data.geom_xpos[b] - data.geom_xpos[a]
     return direction / max(float(np.linalg.norm(direction)), 1e-12)
+
+
+def avoidance_for_scene(
+    scene: Scene, kinematics: RobotKinematics, **parameters: float
+) -> CollisionAvoidanceLimit:
+    """The limit of a scene: its robot's links against its object, the robot against its table
+    (not the floor plane), witness-point Jacobians from the Pinocchio frames of the geoms' bodies;
+    ``parameters`` are the limit's keyword arguments (distances, gain, rows)."""
+    model, robot = scene.model, scene.robot
+    table = [
+        g
+        for g in np.flatnonzero(scene.environment_geom_mask)
+        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+    ]
+    pairs = collision_pairs(
+        model, robot.robot_geoms, robot.tip_geoms, scene.object_geoms, np.array(table)
+    )
+    frames = np.full(model.ngeom, -1)
+    for g in robot.robot_geoms:
+        frames[g] = kinematics.frame_id(model.body(model.geom_bodyid[g]).name)
+    return CollisionAvoidanceLimit(model, pairs, frames, **parameters)
 
 
 def collision_pairs(

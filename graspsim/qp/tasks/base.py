@@ -12,17 +12,12 @@ from graspsim.qp.configuration import Configuration
 
 @dataclass(frozen=True)
 class Objective:
-    """``½ xᵀ H x + cᵀ x`` (constant terms dropped)."""
+    """``½ xᵀ H x + cᵀ x`` (constant terms dropped). A task of cost ``w |R x − t|²`` gives the
+    halved form ``H = w RᵀR``, ``c = −w Rᵀ t`` (every task does, so their sum is the QP's cost up
+    to the factor 2, which does not move the minimiser)."""
 
     hessian: np.ndarray
     linear: np.ndarray
-
-
-def least_squares(rows: np.ndarray, targets: np.ndarray, weight: float) -> Objective:
-    """The cost ``w |R x − t|²`` as an :class:`Objective`: it equals ``2 (½ xᵀ H x + cᵀ x)``
-    plus a constant with ``H = w RᵀR`` and ``c = −w Rᵀ t``. Every task uses this halved form, so
-    their sum is the QP's cost up to the factor 2, which does not move the minimiser."""
-    return Objective(weight * rows.T @ rows, -weight * rows.T @ targets)
 
 
 class Task(ABC):
