@@ -4,11 +4,20 @@ The MJCF files live in the repository's ``models/`` folder, next to the packages
 installed editable, ``pip install -e .``). The robot file ``models/wam_bhand.xml`` is the single
 source of the robot's kinematics: MuJoCo simulates it and Pinocchio builds the controller's
 kinematic model from the same file.
+
+Object variants (the robustness sweep): ``variant_name("towel_roll", radius_scale=1.3)`` is the
+key ``"towel_roll@radius=1.3,mass=1.0"``; :func:`object_spec` of such a key is the base object's
+spec with its cross-section scaled (``radius`` and ``radius_scale``) and its ``mass_scale``, and
+:func:`graspsim.scene.build_scene` builds that object (x and y of every geom stretched by the
+radius scale, the height kept; every geom's mass times the mass scale). Since a variant is its own
+key, everything that looks the object up by its scene's or trial's object name (the scene cache,
+pre-grasp planning, the hand's model, validation) sees the same, changed object.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
@@ -25,12 +34,16 @@ class ObjectSpec:
         xml: path of the object's MJCF (one free body, frame at mid-height, z = major axis).
         half_height: distance from the body frame to the object's base (m).
         radius: radius of the circle that bounds the cross-section (m), for pre-grasp placement.
+        radius_scale: how much a variant's cross-section (x, y) is stretched against the file's.
+        mass_scale: how much a variant's mass (and inertia) is scaled against the file's.
     """
 
     name: str
     xml: Path
     half_height: float
     radius: float
+    radius_scale: float = 1.0
+    mass_scale: float = 1.0
 
 
 OBJECTS: dict[str, ObjectSpec] = {
@@ -42,10 +55,59 @@ OBJECTS: dict[str, ObjectSpec] = {
 }
 
 
+#: Separates a variant's base object from its scales in a variant key.
+VARIANT_SEPARATOR = "@"
+
+
 def object_spec(name: str) -> ObjectSpec:
-    """The :class:`ObjectSpec` called ``name``; a ``ValueError`` listing the known ones if not."""
+    """The :class:`ObjectSpec` called ``name`` (an object or a :func:`variant_name` key); a
+    ``ValueError`` listing the known ones if not."""
+    base, separator, scales = name.partition(VARIANT_SEPARATOR)
     try:
-        return OBJECTS[name]
+        spec = OBJECTS[base]
     except KeyError:
         known = ", ".join(sorted(OBJECTS))
         raise ValueError(f"unknown object {name!r} (known: {known})") from None
+    if not separator:
+        return spec
+    radius_scale, mass_scale = _parse_scales(name, scales)
+    return replace(
+        spec, radius=spec.radius * radius_scale, radius_scale=radius_scale, mass_scale=mass_scale
+    )
+
+
+def variant_name(base: str, radius_scale: float = 1.0, mass_scale: float = 1.0) -> str:
+    """The key of ``base`` with its cross-section scaled by ``radius_scale`` and its mass by
+    ``mass_scale``; ``base`` itself when both are 1. ValueError for an unknown base or a scale
+    that is not a finite number > 0."""
+    object_spec(base)
+    if is_variant(base):
+        raise ValueError(f"{base!r} is already a variant")
+    if (radius_scale, mass_scale) == (1.0, 1.0):
+        return base
+    name = f"{base}{VARIANT_SEPARATOR}radius={float(radius_scale)!r},mass={float(mass_scale)!r}"
+    object_spec(name)  # checks the scales
+    return name
+
+
+def is_variant(name: str) -> bool:
+    """Whether ``name`` is a variant key (see :func:`variant_name`)."""
+    return VARIANT_SEPARATOR in name
+
+
+def _parse_scales(name: str, scales: str) -> tuple[float, float]:
+    values = {}
+    for item in scales.split(","):
+        key, _, text = item.partition("=")
+        try:
+            values[key] = float(text)
+        except ValueError:
+            values[key] = math.nan
+    if set(values) != {"radius", "mass"} or not all(
+        math.isfinite(v) and v > 0 for v in values.values()
+    ):
+        raise ValueError(
+            f"bad object variant {name!r}: expected <object>@radius=<r>,mass=<m> with finite "
+            "scales > 0"
+        )
+    return values["radius"], values["mass"]

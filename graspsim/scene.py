@@ -29,7 +29,8 @@ class SceneConfig:
     """What to put where.
 
     Attributes:
-        object: a key of :data:`graspsim.model_files.OBJECTS`.
+        object: a key of :data:`graspsim.model_files.OBJECTS`, or an object variant's key
+            (:func:`graspsim.model_files.variant_name`).
         base_pos, base_quat: robot base pose in the world (quaternion w, x, y, z).
         table_pos: table-top centre; the top surface is at ``table_pos[2]``.
         object_xy: object position on the table top (world x, y).
@@ -116,7 +117,10 @@ def _compose(config: SceneConfig) -> mujoco.MjModel:
         pos=[config.object_xy[0], config.object_xy[1], top + obj.half_height],
         quat=[np.cos(half_yaw), 0.0, 0.0, np.sin(half_yaw)],
     )
-    object_frame.attach_body(mujoco.MjSpec.from_file(str(obj.xml)).body(obj.name), "", "")
+    object_spec_ = mujoco.MjSpec.from_file(str(obj.xml))
+    if (obj.radius_scale, obj.mass_scale) != (1.0, 1.0):
+        _scale_object(object_spec_, obj.name, obj.radius_scale, obj.mass_scale)
+    object_frame.attach_body(object_spec_.body(obj.name), "", "")
 
     spec.add_equality(
         name=OBJECT_HOLD,
@@ -126,6 +130,65 @@ def _compose(config: SceneConfig) -> mujoco.MjModel:
         name2="world",
     )
     return spec.compile()
+
+
+#: Geom types whose cross-section :func:`_scale_object` can stretch (size indices scaled).
+_SCALED_SIZES = {
+    mujoco.mjtGeom.mjGEOM_BOX: (0, 1),
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID: (0, 1),
+    mujoco.mjtGeom.mjGEOM_CYLINDER: (0,),
+    mujoco.mjtGeom.mjGEOM_MESH: (),
+}
+
+
+def _scale_object(spec: mujoco.MjSpec, body: str, radius_scale: float, mass_scale: float) -> None:
+    """Stretch the object ``body`` of ``spec`` across its major axis (local x and y times
+    ``radius_scale``, z kept) and scale its geoms' masses by ``mass_scale``.
+
+    An object variant (graspsim/model_files.py): boxes' and ellipsoids' x and y half sizes,
+    cylinders' radii, meshes' x and y (the mesh asset's scale), and every geom's x, y position and
+    ``fromto`` are stretched; the masses are the geoms' own (every object geom gives one), so the
+    stretch keeps the mass and the inertia follows the shape. ValueError for a geom this cannot
+    stretch exactly (a sphere or capsule, or a geom turned about another axis than z)."""
+    meshes = {mesh.name: mesh for mesh in spec.meshes}
+    for geom in spec.body(body).geoms:
+        kind = geom.type
+        quat = np.asarray(geom.quat, dtype=float)
+        if kind not in _SCALED_SIZES or abs(quat[1]) > 1e-12 or abs(quat[2]) > 1e-12:
+            raise ValueError(f"cannot stretch geom {geom.name!r} of {body!r} across its axis")
+        if radius_scale != 1.0:
+            size = np.array(geom.size, dtype=float)
+            size[list(_SCALED_SIZES[kind])] *= radius_scale
+            geom.size = size
+            geom.pos = np.asarray(geom.pos, dtype=float) * [radius_scale, radius_scale, 1.0]
+            fromto = np.asarray(geom.fromto, dtype=float)
+            if np.all(np.isfinite(fromto)):
+                geom.fromto = fromto * np.tile([radius_scale, radius_scale, 1.0], 2)
+            if kind == mujoco.mjtGeom.mjGEOM_MESH:
+                mesh = meshes[geom.meshname]
+                mesh.scale = np.asarray(mesh.scale, dtype=float) * [radius_scale, radius_scale, 1.0]
+        if geom.mass < 0:
+            raise ValueError(f"geom {geom.name!r} of {body!r} has no mass to scale")
+        geom.mass = geom.mass * mass_scale
+
+
+@contextlib.contextmanager
+def pad_friction(scene: Scene, friction: float | None) -> Iterator[None]:
+    """The fingertip pads' sliding friction μ set to ``friction`` for the block (None: as
+    modelled), restored afterwards (the compiled scene is shared by the trials of a process).
+
+    The pads have contact priority 1, so their μ is the μ of every contact they make (object and
+    table); the torsional and rolling coefficients are kept."""
+    if friction is None:
+        yield
+        return
+    pads = scene.robot.tip_geoms
+    saved = scene.model.geom_friction[pads].copy()
+    scene.model.geom_friction[pads, 0] = friction
+    try:
+        yield
+    finally:
+        scene.model.geom_friction[pads] = saved
 
 
 _EMPTY_PREFIX_WARNING = "Attaching a spec with an empty prefix"

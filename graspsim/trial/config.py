@@ -25,7 +25,7 @@ import numpy as np
 
 from controllers import LAWS
 from graspsim.grasp_contacts import FINGER_GROUPS
-from graspsim.model_files import object_spec
+from graspsim.model_files import is_variant, object_spec
 from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
 from graspsim.scene import physics_timestep
 
@@ -82,6 +82,26 @@ class TrialConfig:
     avoidance_distance: float = MINIMUM_DISTANCE
     avoidance_detection: float = DETECTION_DISTANCE
     avoidance_gain: float = GAIN
+    # Perturbations (the robustness sweep, experiments/robustness.py). The defaults leave a trial
+    # bit for bit as it was; the models are those of graspsim/load_cell_noise.py
+    # (PerturbedLoadCellNoise), graspsim/scene.py (pad friction) and graspsim/model_files.py
+    # (object variants), applied by graspsim/trial/run.py.
+    #: Factor on the load cells' per-tick noise σ and on their per-trial offset σ (0: ideal cells).
+    noise_scale: float = 1.0
+    #: Linear drift of each cell's offset after the tare (N/s; torque 0.01 m times that, N·m/s),
+    #: in a random direction per cell and trial.
+    bias_drift: float = 0.0
+    #: Share of readings a cell loses (per cell and read): the controller gets the cell's last
+    #: delivered reading again (a stale sample), in [0, 1).
+    dropout: float = 0.0
+    #: Sliding friction μ of the fingertip pads (their contact priority makes it the contact's μ);
+    #: None: the model's (1.0).
+    friction: float | None = None
+    #: Factor on the object's cross-section (x, y: radius), height kept, in the simulated model
+    #: and in the model the robot knows from vision (pre-grasp, avoidance, oracle curvature).
+    object_scale: float = 1.0
+    #: Factor on the object's mass (and inertia), shape kept.
+    mass_scale: float = 1.0
 
     def __post_init__(self) -> None:
         object_spec(self.object)
@@ -100,3 +120,23 @@ class TrialConfig:
             raise ValueError("need 0 <= avoidance_distance < avoidance_detection")
         if not 0.0 < self.avoidance_gain <= 1.0:
             raise ValueError(f"avoidance_gain must be in (0, 1], got {self.avoidance_gain!r}")
+        self._check_perturbations()
+
+    def _check_perturbations(self) -> None:
+        """ValueError unless the perturbation fields (the robustness sweep's) are in range."""
+        for name in ("noise_scale", "bias_drift"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not (isinstance(self.dropout, int | float) and 0.0 <= self.dropout < 1.0):
+            raise ValueError(f"dropout must be a share in [0, 1), got {self.dropout!r}")
+        scales = ["object_scale", "mass_scale"] + ([] if self.friction is None else ["friction"])
+        for name in scales:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if (self.object_scale, self.mass_scale) != (1.0, 1.0) and is_variant(self.object):
+            raise ValueError(
+                f"object {self.object!r} is already a variant: give the base object and "
+                "object_scale / mass_scale"
+            )

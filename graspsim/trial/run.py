@@ -1,13 +1,32 @@
-"""One trial, its phases in order: placement and closing, synthesis, validation."""
+"""One trial, its phases in order: placement and closing, synthesis, validation.
+
+Perturbations (``TrialConfig`` ``noise_scale``, ``bias_drift``, ``dropout``, ``friction``,
+``object_scale``, ``mass_scale``; docs in ``graspsim/trial/config.py``) are applied here, once per
+trial, so that the per-tick path is the same code with or without them, and a trial with the
+defaults is exactly the unperturbed one:
+
+- the object's scales make the robot's trial run on an object variant
+  (:func:`graspsim.model_files.variant_name`): its scene is compiled with the changed object and
+  cached as any scene, and the pre-grasp planner, the open-hand model, the collision avoidance,
+  the oracle curvature and the validation all read that same object;
+- the pads' friction is set on the (shared) compiled scene for the trial and restored after it
+  (:func:`graspsim.scene.pad_friction`);
+- the load-cell perturbations wrap the robot's cells in a
+  :class:`graspsim.load_cell_noise.PerturbedLoadCellNoise` before the first reading.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 
 import numpy as np
 
 from controllers import LAW_SPECS
+from graspsim.load_cell_noise import PerturbedLoadCellNoise
+from graspsim.model_files import variant_name
+from graspsim.scene import pad_friction
 from graspsim.trial.closing import prepare
 from graspsim.trial.config import TrialConfig
 from graspsim.trial.lift import lift_test
@@ -26,7 +45,48 @@ def run_trial(
     wall = time.perf_counter()
     # Separate streams: switching the noise off must not change the pre-grasp draws.
     placement_rng, noise_rng = np.random.default_rng(seed).spawn(2)
-    robot = TrialRobot(config, noise_rng)
+    robot = TrialRobot(robot_config(config), noise_rng)
+    _perturb_load_cells(robot, config, noise_rng)
+    with pad_friction(robot.scene, config.friction):
+        return _run(config, seed, robot, placement_rng, observers, wall)
+
+
+def robot_config(config: TrialConfig) -> TrialConfig:
+    """The configuration the robot runs: ``config`` itself, or, when the object is scaled, the
+    same with its object variant (model and vision model alike) as the object."""
+    if (config.object_scale, config.mass_scale) == (1.0, 1.0):
+        return config
+    return dataclasses.replace(
+        config,
+        object=variant_name(config.object, config.object_scale, config.mass_scale),
+        object_scale=1.0,
+        mass_scale=1.0,
+    )
+
+
+def _perturb_load_cells(robot: TrialRobot, config: TrialConfig, noise_rng) -> None:
+    """Wrap the robot's cells in the configured sensor faults (nothing with the defaults)."""
+    if (config.noise_scale, config.bias_drift, config.dropout) == (1.0, 0.0, 0.0):
+        return
+    data = robot.data
+    robot.sensor.noise = PerturbedLoadCellNoise(
+        robot.sensor.noise,
+        noise_scale=config.noise_scale,
+        bias_drift=config.bias_drift,
+        dropout=config.dropout,
+        clock=lambda: data.time,
+        fault_rng=noise_rng.spawn(1)[0],
+    )
+
+
+def _run(
+    config: TrialConfig,
+    seed: int,
+    robot: TrialRobot,
+    placement_rng: np.random.Generator,
+    observers: Sequence[TrialObserver],
+    wall: float,
+) -> TrialRecord:
     spec = LAW_SPECS[config.law]
     # The law's spec says with which parameters to run it on sensed contacts.
     law_params = {**spec.closed_loop_params, **config.law_params}
