@@ -11,7 +11,9 @@ from controllers import LAWS
 from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
+    StoreExplicit,
     add_avoidance_argument,
+    add_config_arguments,
     add_max_ticks_argument,
     add_workers_argument,
     non_negative_int,
@@ -20,11 +22,14 @@ from experiments.cli import (
 )
 from experiments.records import RECORDS, BatchError
 from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
-from graspsim.trial import TrialConfig
+
+#: How a run's default output folder is named (experiments.summary.experiment_name).
+OUT_SUFFIXES = "_<law> for another law, _free with --free-object, _no_avoidance"
 
 
-def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> None:
-    """The flags every experiment script shares."""
+def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_help: str) -> None:
+    """The flags every experiment script shares; ``out_help`` names the command's default
+    output folders (e.g. "out/towel_roll_2 or out/towel_roll_3")."""
     parser.add_argument("--trials", type=positive_int, help=trials_help)
     parser.add_argument(
         "--seed",
@@ -34,6 +39,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
     )
     parser.add_argument(
         "--law",
+        action=StoreExplicit,
         choices=sorted(LAWS),
         default=DEFAULT_LAW,
         help=f"grasp control law (default {DEFAULT_LAW}, eq. 25, the paper's experiments)",
@@ -42,7 +48,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
     parser.add_argument(
         "--out",
         type=output_path,
-        help="output folder (default out/<experiment name>, e.g. out/towel_roll_2)",
+        help=f"output folder (default {out_help}; {OUT_SUFFIXES} appended)",
     )
     parser.add_argument(
         "--rerun",
@@ -52,7 +58,8 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
     parser.add_argument(
         "--resume",
         action="store_true",
-        help="continue the run in OUT: skip the seeds already in OUT/trials.jsonl",
+        help="continue the run in OUT: skip the seeds already in OUT/trials.jsonl (the "
+        "configuration must be the run's, OUT/run.json)",
     )
     parser.add_argument(
         "--free-object",
@@ -64,6 +71,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str) -> No
         "--quiet", action="store_true", help="no progress bar (the final summary is still printed)"
     )
     add_max_ticks_argument(parser)
+    add_config_arguments(parser)
 
 
 def _fmt(value, spec: str = ".2g") -> str:
@@ -134,14 +142,3 @@ def run_cli(parser: OneLineParser, args: argparse.Namespace, experiment: Experim
     timing = json.loads((out / "timing.json").read_text())
     print(report(summary, out, timing))
     return 0
-
-
-def config_from_args(args: argparse.Namespace, object_name: str, contacts: int) -> TrialConfig:
-    return TrialConfig(
-        object=object_name,
-        contacts=contacts,
-        law=args.law,
-        max_ticks=args.max_ticks,
-        hold_object=not args.free_object,
-        avoidance=not args.no_avoidance,
-    )

@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from experiments.batch_cli import add_batch_arguments, config_from_args, run_cli
-from experiments.cli import OneLineParser
+from experiments.batch_cli import add_batch_arguments, run_cli
+from experiments.cli import OneLineParser, StoreExplicit, config_from_args
 from experiments.summary import Experiment
 from experiments.summary import experiment_name as name_of
 
@@ -42,18 +42,23 @@ def build_parser() -> OneLineParser:
     )
     parser.add_argument(
         "--object",
+        action=StoreExplicit,
         type=bottle,
         required=True,
         help="squirt (Fig. 7) or detergent (Fig. 8)",
     )
-    add_batch_arguments(parser, "number of trials (default 28 for squirt, 31 for detergent)")
+    add_batch_arguments(
+        parser,
+        "number of trials (default 28 for squirt, 31 for detergent)",
+        "out/squirt_bottle or out/detergent_bottle",
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    config = config_from_args(args, args.object, 2)
+    config = config_from_args(parser, args)
     trials = args.trials or DEFAULT_TRIALS[args.object]
     return run_cli(parser, args, Experiment(name_of(config), config, trials, args.seed))
 

@@ -1,12 +1,38 @@
-"""Shared command-line plumbing: one clear error line and exit code 2 on bad input."""
+"""Shared command-line plumbing: one clear error line and exit code 2 on bad input, and the
+trial configuration from the command line.
+
+Configuration (:func:`add_config_arguments`, :func:`config_from_args`): every field of
+:class:`graspsim.trial.TrialConfig` can be set with ``--set NAME=VALUE`` (repeatable) or from a
+TOML file ``--config FILE`` whose top-level keys are field names. Values are typed by the field:
+numbers (finite), integers, booleans (``true``/``false``/``1``/``0`` on the command line, TOML
+booleans in a file), text, ``none`` for a field that may be None, and JSON (a TOML table in a
+file) for dicts such as ``law_params``. Precedence, lowest first:
+
+1. TrialConfig's defaults;
+2. the ``--config`` file;
+3. the command line: the command's own flags (``--law``, ``--max-ticks``, ``--free-object``,
+   ``--no-avoidance``, ``--contacts``, ...) and ``--set``. A field given by both a flag and
+   ``--set`` must get the same value from both (a contradiction is refused); a field given twice
+   with ``--set`` takes the last value. A flag that is not given sets nothing, so the file's
+   value stands.
+
+What a command fixes itself (the towel-roll command's object, the law comparison's laws) cannot
+be set to anything else. Unknown names are refused with the list of known ones, and
+TrialConfig's own checks apply; every error is one line and exit code 2.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import os
 import sys
+import tomllib
+import typing
+from dataclasses import MISSING, fields
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from graspsim.model_files import OBJECTS
 from graspsim.trial import TrialConfig
@@ -97,7 +123,238 @@ def add_max_ticks_argument(parser: argparse.ArgumentParser) -> None:
     """The shared ``--max-ticks`` flag: a trial's timeout in controller ticks."""
     parser.add_argument(
         "--max-ticks",
+        action=StoreExplicit,
         type=positive_int,
         default=TrialConfig.max_ticks,
         help=f"a trial's timeout in controller ticks (default {TrialConfig.max_ticks})",
     )
+
+
+# -- the trial configuration from the command line ----------------------------------------------
+
+#: The namespace attribute listing the destinations of the flags given on the command line.
+EXPLICIT = "explicit_flags"
+
+#: Command flags that set a TrialConfig field: flag destination -> (field, value -> field value).
+#: A value flag counts when given (:class:`StoreExplicit`), a switch when on.
+FLAG_FIELDS: dict[str, tuple[str, typing.Callable[[Any], Any]]] = {
+    "object": ("object", lambda value: value),
+    "contacts": ("contacts", lambda value: value),
+    "law": ("law", lambda value: value),
+    "max_ticks": ("max_ticks", lambda value: value),
+    "rate": ("control_hz", lambda value: value),
+    "force": ("force_setpoint", lambda value: value),
+    "free_object": ("hold_object", lambda on: not on),
+    "no_avoidance": ("avoidance", lambda on: not on),
+    "no_noise": ("noise", lambda on: not on),
+}
+
+
+class StoreExplicit(argparse.Action):
+    """``store``, remembering on the namespace (:data:`EXPLICIT`) that the flag was given, so
+    that a default does not override the ``--config`` file."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        setattr(namespace, self.dest, values)
+        setattr(namespace, EXPLICIT, {*getattr(namespace, EXPLICIT, ()), self.dest})
+
+
+def config_fields() -> dict[str, Any]:
+    """TrialConfig's settable fields and their types (the type hint, or the default's type
+    when a hint cannot be resolved)."""
+    try:
+        hints = typing.get_type_hints(TrialConfig)
+    except Exception:  # a hint naming something not importable at run time
+        hints = {}
+    result = {}
+    for f in fields(TrialConfig):
+        if not f.init:
+            continue
+        if f.name in hints:
+            result[f.name] = hints[f.name]
+        else:
+            default = f.default_factory() if f.default is MISSING else f.default
+            result[f.name] = type(default)
+    return result
+
+
+def _known() -> str:
+    return ", ".join(config_fields())
+
+
+def _optional(hint) -> tuple[Any, bool]:
+    """``(inner type, may be None)`` of a hint such as ``float | None``."""
+    args = typing.get_args(hint)
+    if type(None) in args:
+        rest = [a for a in args if a is not type(None)]
+        return (rest[0] if len(rest) == 1 else typing.Any), True
+    return hint, False
+
+
+def field_value(name: str, value: Any) -> Any:
+    """``value`` (from TOML or JSON) checked against field ``name``'s type: an int for a float
+    becomes a float, a list for a tuple a tuple, an object alias its name. ValueError if it
+    does not fit (the field's own range checks are TrialConfig's)."""
+    known = config_fields()
+    if name not in known:
+        raise ValueError(f"unknown TrialConfig field {name!r} (known: {_known()})")
+    hint, nullable = _optional(known[name])
+    if value is None:
+        if nullable:
+            return None
+        raise ValueError(f"{name} cannot be none")
+    origin = typing.get_origin(hint) or hint
+
+    def wrong(expected: str) -> NoReturn:
+        raise ValueError(f"{name} must be {expected}, got {value!r}")
+
+    if origin is bool:
+        if not isinstance(value, bool):
+            wrong("true or false")
+        return value
+    if origin is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            wrong("an integer")
+        return value
+    if origin is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            wrong("a number")
+        if not math.isfinite(value):
+            wrong("a finite number")
+        return float(value)
+    if origin is str:
+        if not isinstance(value, str):
+            wrong("text")
+        return OBJECT_ALIASES.get(value, value) if name == "object" else value
+    if origin is dict:
+        if not isinstance(value, dict):
+            wrong("a dict (JSON object, or a TOML table)")
+        return value
+    if origin in (list, tuple):
+        if not isinstance(value, list | tuple):
+            wrong("a list (JSON array)")
+        return origin(value)
+    return value  # a type this parser does not know: TrialConfig checks it
+
+
+def parse_field(name: str, text: str) -> Any:
+    """The value of field ``name`` from command-line text (see the module docstring);
+    ValueError if it is not one."""
+    known = config_fields()
+    if name not in known:
+        raise ValueError(f"unknown TrialConfig field {name!r} (known: {_known()})")
+    hint, nullable = _optional(known[name])
+    origin = typing.get_origin(hint) or hint
+    if nullable and text.strip().lower() in ("none", "null"):
+        return None
+    if origin is bool:
+        words = {"true": True, "1": True, "false": False, "0": False}
+        if text.strip().lower() not in words:
+            raise ValueError(f"{name} must be true, false, 1 or 0, got {text!r}")
+        return words[text.strip().lower()]
+    if origin is int:
+        try:
+            return int(text)
+        except ValueError:
+            raise ValueError(f"{name} must be an integer, got {text!r}") from None
+    if origin is float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"{name} must be a number, got {text!r}") from None
+        return field_value(name, value)
+    if origin is str:
+        return field_value(name, text)
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError:
+        raise ValueError(f"{name} must be JSON, got {text!r}") from None
+    return field_value(name, value)
+
+
+def config_assignment(text: str) -> tuple[str, Any]:
+    """argparse type of ``--set NAME=VALUE``: the field's name and its typed value."""
+    name, equals, value = text.partition("=")
+    if not equals or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name.strip(), parse_field(name.strip(), value)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def config_file(text: str) -> dict[str, Any]:
+    """argparse type of ``--config FILE``: the TOML file's fields, typed and checked."""
+    path = Path(text)
+    try:
+        with path.open("rb") as file:
+            table = tomllib.load(file)
+    except OSError as error:
+        raise argparse.ArgumentTypeError(f"cannot read {path}: {error.strerror or error}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise argparse.ArgumentTypeError(f"{path} is not TOML: {error}") from None
+    try:
+        return {name: field_value(name, value) for name, value in table.items()}
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"{path}: {error}") from None
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--set NAME=VALUE`` and ``--config FILE`` flags (see the module docstring)."""
+    group = parser.add_argument_group(
+        "trial configuration",
+        "any TrialConfig field (graspsim/trial/config.py): defaults < --config file < the "
+        "command line (its flags and --set, which must agree)",
+    )
+    group.add_argument(
+        "--set",
+        type=config_assignment,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a TrialConfig field, e.g. --set speed_gain=0.02 --set noise=false --set "
+        "law_params='{\"escape\": false}' (repeatable; the last of a name wins). Names: "
+        + _known().replace("%", "%%"),
+    )
+    group.add_argument(
+        "--config",
+        type=config_file,
+        metavar="FILE.toml",
+        help="TrialConfig fields from a TOML file (top-level keys, e.g. speed_gain = 0.02; "
+        "law_params as a table)",
+    )
+
+
+def _flag_name(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def config_from_args(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, **fixed: Any
+) -> TrialConfig:
+    """The TrialConfig of parsed flags: ``--config``, the command's flags (:data:`FLAG_FIELDS`)
+    and ``--set``, in that precedence, and ``fixed`` (fields the command sets itself); a
+    contradiction, an unknown field or a value TrialConfig refuses is ``parser.error``."""
+    values = dict(getattr(args, "config", None) or {})
+    explicit = getattr(args, EXPLICIT, set())
+    flags: dict[str, tuple[str, Any]] = {}
+    for dest, (name, convert) in FLAG_FIELDS.items():
+        given = getattr(args, dest, None)
+        if dest in explicit or (given is True and dest not in explicit):
+            flags[name] = (_flag_name(dest), convert(given))
+    values.update({name: value for name, (_, value) in flags.items()})
+    for name, value in getattr(args, "set", None) or []:
+        if name in flags and flags[name][1] != value:
+            flag, flag_value = flags[name]
+            parser.error(f"--set {name}={value!r} contradicts {flag} ({name}={flag_value!r})")
+        values[name] = value
+    for name, value in fixed.items():
+        if name in values and values[name] != value:
+            parser.error(
+                f"{name} is {value!r} in this command; it cannot be set to {values[name]!r}"
+            )
+        values[name] = value
+    try:
+        return TrialConfig(**values)
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))

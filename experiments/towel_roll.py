@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import sys
 
-from experiments.batch_cli import add_batch_arguments, config_from_args, run_cli
-from experiments.cli import OneLineParser
+from experiments.batch_cli import add_batch_arguments, run_cli
+from experiments.cli import OneLineParser, StoreExplicit, config_from_args
 from experiments.summary import Experiment
 from experiments.summary import experiment_name as name_of
 
@@ -30,21 +30,26 @@ def build_parser() -> OneLineParser:
     )
     parser.add_argument(
         "--contacts",
+        action=StoreExplicit,
         type=int,
         choices=(2, 3),
         default=2,
         help="2: F1+F2 as one virtual finger against F3 (Exp. 1, Figs. 4-5); "
         "3: tripod (Exp. 2, Fig. 6). Default 2",
     )
-    add_batch_arguments(parser, "number of trials (default 58 for 2 contacts, 40 for 3)")
+    add_batch_arguments(
+        parser,
+        "number of trials (default 58 for 2 contacts, 40 for 3)",
+        "out/towel_roll_2 or out/towel_roll_3",
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    config = config_from_args(args, "towel_roll", args.contacts)
-    trials = args.trials or DEFAULT_TRIALS[args.contacts]
+    config = config_from_args(parser, args, object="towel_roll")
+    trials = args.trials or DEFAULT_TRIALS[config.contacts]
     return run_cli(parser, args, Experiment(name_of(config), config, trials, args.seed))
 
 

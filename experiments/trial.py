@@ -1,33 +1,70 @@
 """Run one grasp-synthesis trial headless and print what happened.
 
     python -m experiments.trial --object towel_roll --contacts 2 --law approx_null_space --seed 3 \\
-        [--rerun trace.rrd] [--out record.json]
+        [--set speed_gain=0.02] [--config exp.toml] [--rerun trace.rrd] [--out record.json]
+    python -m experiments.trial --from out/towel_roll_2 --seed 3 --rerun trace.rrd
 
-Prints the outcome, controller ticks, initial and final hand orientation and the final residuals
-(ground truth, eqs. 1-2), writes the record as JSON with ``--out`` and a rerun trace with
-``--rerun`` (open it with ``rerun trace.rrd``).
+Prints the outcome, controller ticks, initial and final hand orientation and the final
+residuals (ground truth, eqs. 1-2), writes the record as JSON with ``--out`` and a rerun trace
+with ``--rerun`` (open it with ``rerun trace.rrd``). Every TrialConfig field can be set with
+``--set NAME=VALUE`` or a TOML ``--config`` file (see :mod:`experiments.cli` for the precedence).
+
+``--from OUT`` re-runs a trial of a finished batch: the configuration is OUT/run.json's (no
+configuration flag may be given with it), the seed must be one of OUT/trials.jsonl, and the new
+record is compared with the stored one, every field but ``wall_s`` (and the batch's ``trace`` /
+``trace_error`` notes). A match is said on stdout. A mismatch (the code changed since the run,
+or the run's worker crashed) is one ``error:`` line on stderr naming the fields that differ and
+exit code 1; the files asked for are still written, since they show what the code does now.
+
+Bad input is one error line and exit code 2, before anything is written; Ctrl-C is one line and
+exit code 130, and leaves no file behind (each file is written to a temporary name beside it and
+renamed into place).
 """
+
+# ruff: noqa: E402 (the Ctrl-C guard below comes before the slow imports)
 
 from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 from pathlib import Path
+
+
+def _interrupted_while_loading(signum, frame) -> None:
+    print("\ninterrupted: nothing written", file=sys.stderr)
+    os._exit(130)
+
+
+if __name__ == "__main__":  # Ctrl-C while the modules load: one line, no traceback
+    signal.signal(signal.SIGINT, _interrupted_while_loading)
 
 import numpy as np
 
 from controllers import LAWS
 from experiments.cli import (
+    EXPLICIT,
+    FLAG_FIELDS,
     OneLineParser,
+    StoreExplicit,
     add_avoidance_argument,
+    add_config_arguments,
     add_max_ticks_argument,
+    config_fields,
+    config_from_args,
+    field_value,
     non_negative_int,
     object_name,
     output_path,
     positive_float,
 )
-from graspsim.trial import TrialConfig, run_trial
+from experiments.records import RECORDS, BatchError, finite, read_records
+from graspsim.trial import TrialConfig, TrialRecord, run_trial
+
+#: Record fields a re-run is not expected to reproduce: the wall time, and what the batch adds
+#: about its trace file.
+NOT_COMPARED = ("wall_s", "trace", "trace_error")
 
 
 def build_parser() -> OneLineParser:
@@ -37,30 +74,43 @@ def build_parser() -> OneLineParser:
     )
     parser.add_argument(
         "--object",
+        action=StoreExplicit,
         type=object_name,
         default="towel_roll",
         help="towel_roll (default), squirt_bottle (squirt) or detergent_bottle (detergent)",
     )
     parser.add_argument(
         "--contacts",
+        action=StoreExplicit,
         type=int,
         choices=(2, 3),
         default=2,
-        help="2: F1+F2 as one virtual finger against F3 (Exp. 1, 3); 3: tripod (Exp. 2)",
+        help="2 (default): F1+F2 as one virtual finger against F3 (Exp. 1, 3); 3: tripod (Exp. 2)",
     )
     parser.add_argument(
         "--law",
+        action=StoreExplicit,
         choices=sorted(LAWS),
         default="approx_null_space",
         help="grasp control law (default approx_null_space, eq. 25, the paper's experiments)",
     )
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="trial seed (default 0)")
+    parser.add_argument(
+        "--seed",
+        type=non_negative_int,
+        default=0,
+        help="trial seed (default 0; with --from, one of the run's seeds)",
+    )
     add_max_ticks_argument(parser)
     parser.add_argument(
-        "--rate", type=positive_float, default=50.0, help="controller rate in Hz (default 50)"
+        "--rate",
+        action=StoreExplicit,
+        type=positive_float,
+        default=50.0,
+        help="controller rate in Hz, a divisor of the 500 Hz physics (default 50)",
     )
     parser.add_argument(
         "--force",
+        action=StoreExplicit,
         type=positive_float,
         default=1.0,
         help="inward normal force setpoint per fingertip in N (default 1)",
@@ -72,8 +122,21 @@ def build_parser() -> OneLineParser:
         help="the object stands free during synthesis instead of being held in place",
     )
     add_avoidance_argument(parser)
-    parser.add_argument("--rerun", type=output_path, help="write a rerun trace (.rrd) here")
-    parser.add_argument("--out", type=output_path, help="write the trial record (JSON) here")
+    add_config_arguments(parser)
+    parser.add_argument(
+        "--from",
+        dest="from_run",
+        type=output_path,
+        metavar="OUT",
+        help="re-run --seed of the batch in folder OUT with its configuration (OUT/run.json) "
+        "and check the record against OUT/trials.jsonl; no configuration flag with it",
+    )
+    parser.add_argument(
+        "--rerun", type=output_path, metavar="FILE.rrd", help="write a rerun trace here"
+    )
+    parser.add_argument(
+        "--out", type=output_path, metavar="FILE.json", help="write the trial record (JSON) here"
+    )
     return parser
 
 
@@ -93,57 +156,141 @@ def _writable(path: Path | None, parser: OneLineParser) -> None:
         parser.error(f"cannot write in folder {parent}")
 
 
+def _temporary(path: Path) -> Path:
+    """The temporary name a file is written under before it is renamed to ``path``."""
+    return path.with_name(f".{path.stem}.tmp{path.suffix}")
+
+
 def _write_atomically(path: Path, text: str) -> None:
     """Write ``text`` to a temporary file beside ``path``, then rename it into place: a kill
     leaves either no file or the whole one."""
-    temporary = path.with_name(f".{path.name}.tmp")
+    temporary = _temporary(path)
     temporary.write_text(text)
     os.replace(temporary, path)
 
 
-def _config(args) -> TrialConfig:
-    return TrialConfig(
-        object=args.object,
-        contacts=args.contacts,
-        law=args.law,
-        control_hz=args.rate,
-        max_ticks=args.max_ticks,
-        force_setpoint=args.force,
-        noise=not args.no_noise,
-        hold_object=not args.free_object,
-        avoidance=not args.no_avoidance,
-    )
+def _configuration_flags(args) -> list[str]:
+    """The configuration flags given on the command line (refused with ``--from``)."""
+    given = [
+        "--" + dest.replace("_", "-")
+        for dest in FLAG_FIELDS
+        if dest in getattr(args, EXPLICIT, set()) or getattr(args, dest, None) is True
+    ]
+    if args.set:
+        given.append("--set")
+    if args.config is not None:
+        given.append("--config")
+    return given
+
+
+def _from_run(parser: OneLineParser, args) -> tuple[TrialConfig, dict, list[str]]:
+    """The configuration of run ``args.from_run``, the stored record of ``args.seed`` and the
+    fields its run.json does not name (their defaults are used)."""
+    out = args.from_run
+    given = _configuration_flags(args)
+    if given:
+        parser.error(
+            f"--from takes the configuration of {out / 'run.json'}: drop {', '.join(given)}"
+        )
+    run_path, records_path = out / "run.json", out / RECORDS
+    if not out.is_dir():
+        parser.error(f"--from {out}: not a folder")
+    try:
+        stored = json.loads(run_path.read_text())["config"]
+        if not isinstance(stored, dict):
+            raise TypeError
+    except FileNotFoundError:
+        parser.error(f"--from {out}: it has no run.json (not a batch run folder)")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
+        parser.error(f"--from {out}: {run_path} is unreadable or has no configuration")
+    try:
+        values = {name: field_value(name, value) for name, value in stored.items()}
+        config = TrialConfig(**values)
+    except (TypeError, ValueError) as error:
+        parser.error(f"--from {out}: {run_path}: {error}")
+    missing = [name for name in config_fields() if name not in stored]
+    try:
+        records = {record["seed"]: record for record in read_records(records_path)}
+    except BatchError as error:
+        parser.error(f"--from {out}: {str(error).split('; refusing')[0]}")
+    if args.seed not in records:
+        held = f"{len(records)} seeds, {min(records)}..{max(records)}" if records else "none"
+        parser.error(f"--from {out}: seed {args.seed} is not in {records_path} ({held})")
+    return config, records[args.seed], missing
+
+
+def differences(new: dict, stored: dict) -> list[str]:
+    """The record fields (but :data:`NOT_COMPARED`) in which two JSON records differ."""
+    keys = (set(new) | set(stored)) - set(NOT_COMPARED)
+    return sorted(key for key in keys if new.get(key, KeyError) != stored.get(key, KeyError))
+
+
+def _json_record(record: TrialRecord) -> dict:
+    """The record as ``trials.jsonl`` holds it (non-finite numbers as null, tuples as lists)."""
+    return json.loads(json.dumps(finite(record.to_json(with_history=True)), allow_nan=False))
 
 
 def main(argv: list[str] | None = None) -> int:
+    if signal.getsignal(signal.SIGINT) is _interrupted_while_loading:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = build_parser()
     args = parser.parse_args(argv)
     _writable(args.out, parser)
     _writable(args.rerun, parser)
-    try:
-        config = _config(args)
-    except ValueError as error:
-        parser.error(str(error))
-    record = run_trial(config, args.seed)
-    # The files first, then the report: a closed pipe on stdout must not lose them.
+    stored = None
+    if args.from_run is not None:
+        config, stored, missing = _from_run(parser, args)
+    else:
+        config = config_from_args(parser, args)
+        missing = []
+    temporaries = [_temporary(path) for path in (args.out, args.rerun) if path is not None]
     written = []
-    if args.out:
-        _write_atomically(args.out, json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n")
-        written.append(f"record: {args.out}")
-    if args.rerun:
-        from graspsim.recording import write_trace
-
-        temporary = args.rerun.with_name(f".{args.rerun.stem}.tmp{args.rerun.suffix}")
-        write_trace(record, config, temporary)
-        os.replace(temporary, args.rerun)
-        written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
     try:
-        print(_report(record))
-        for line in written:
-            print(line)
+        record = run_trial(config, args.seed)
+        # The files first, then the report: a closed pipe on stdout must not lose them.
+        if args.out:
+            text = json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n"
+            _write_atomically(args.out, text)
+            written.append(f"record: {args.out}")
+        if args.rerun:
+            from graspsim.recording import write_trace
+
+            write_trace(record, config, _temporary(args.rerun))
+            os.replace(_temporary(args.rerun), args.rerun)
+            written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
+    except KeyboardInterrupt:
+        for temporary in temporaries:
+            temporary.unlink(missing_ok=True)
+        kept = "; ".join(written) if written else "nothing"
+        print(f"\ninterrupted: {kept} written", file=sys.stderr)
+        return 130
+    except OSError as error:
+        for temporary in temporaries:
+            temporary.unlink(missing_ok=True)
+        parser.error(f"cannot write {error.filename or 'the output'}: {error.strerror or error}")
+    lines = [_report(record), *written]
+    mismatch = None
+    if stored is not None:
+        changed = differences(_json_record(record), stored)
+        source = f"{args.from_run / RECORDS}"
+        if changed:
+            mismatch = (
+                f"error: the re-run of seed {args.seed} does not reproduce its record in {source}"
+                f" ({', '.join(changed)} differ; stored outcome {stored.get('outcome')}, "
+                f"{stored.get('ticks')} ticks); the files written show the re-run"
+            )
+        else:
+            lines.append(f"matches the stored record of seed {args.seed} in {source}")
+        if missing:
+            lines.append(f"note: run.json names no {', '.join(missing)}: defaults used")
+    try:
+        print("\n".join(lines))
         sys.stdout.flush()
     except BrokenPipeError:  # e.g. "| head -1": the files are written, stop printing quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    if mismatch:
+        print(mismatch, file=sys.stderr)
+        return 1
     return 0
 
 
@@ -172,4 +319,8 @@ def _report(record) -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # before the trial started (imports, the flags)
+        print("\ninterrupted: nothing written", file=sys.stderr)
+        sys.exit(130)
