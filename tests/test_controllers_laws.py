@@ -248,3 +248,58 @@ def test_laws_describe_themselves():
     assert switching.mode(almost, {"beta": 1.01 * fnorm}) == "switching: force + moment"
     assert switching.mode(almost, {"beta": 0.99 * fnorm}) == "switching: force"
     assert LAW_SPECS["approx_null_space"].mode(almost, {}) == "approx_null_space"
+
+
+def tilted_normal(angle: float, axis: int = 0) -> np.ndarray:
+    """+z tilted by ``angle`` (rad) towards +x (axis 0) or +y (axis 1)."""
+    n = np.array([0.0, 0.0, np.cos(angle)])
+    n[axis] = np.sin(angle)
+    return n
+
+
+def test_near_parallel_opposition_triggers_the_escape():
+    """Definition 2 up to PARALLEL_TOL = 1e-2 (sine of the angle between normals): normals 1e-3
+    apart, a nearly flat face, are parallel opposition and every law runs eq. (5); 2e-2 apart
+    they are not. The escape matters there: without it the force law crawls at about
+    1e-3 |f| (the gradient's size is the angle), with it the contacts move apart at O(|r_i - c|).
+    The thresholds probed (0.9 / 1.1 × the tolerance) sit 10 % either side of it, far above
+    rounding (1e-16) and far below the factor 10-20 between the cases of the test."""
+    pos = [[0.2, 0.1, 1.0], [-0.1, 0.0, 1.0]]
+    c = Contacts(pos, [tilted_normal(0.0), tilted_normal(1e-3)])
+    assert is_parallel_opposition(c)
+    esc = escape_velocities(c)
+    # eq. (5): each contact moves away from the pair's centroid, tangentially
+    assert np.allclose(esc, [[0.15, 0.05, 0.0], [-0.15, -0.05, 0.0]], atol=1e-3)
+    assert np.abs(np.sum(esc * c.normals, axis=1)).max() < 1e-15
+    for name in NAMES:
+        cc = c.with_shape_operators(np.zeros((2, 3, 3))) if name == "null_space" else c
+        assert np.array_equal(LAWS[name](cc), esc), name
+        assert not np.allclose(LAWS[name](cc, escape=False), esc), name
+    # the stuck force law: |v| ~ sin(1e-3)·|f| with |f| ≈ 2, i.e. < 3e-3, against 0.16 escaping
+    assert np.linalg.norm(LAWS["force"](c, escape=False), axis=1).max() < 3e-3
+    assert np.linalg.norm(esc, axis=1).min() > 0.15
+    # the tolerance, in both tilt directions and for 2 + 1 contacts on opposite faces
+    for axis in (0, 1):
+        inside = Contacts(pos, [tilted_normal(0.0), tilted_normal(np.arcsin(0.9e-2), axis)])
+        outside = Contacts(pos, [tilted_normal(0.0), tilted_normal(np.arcsin(1.1e-2), axis)])
+        assert is_parallel_opposition(inside)
+        assert not is_parallel_opposition(outside)
+        assert not np.array_equal(LAWS["force"](outside), escape_velocities(outside))
+    three = Contacts(
+        [[0.2, 0.0, 1.0], [-0.2, 0.0, 1.0], [0.0, 0.1, -1.0]],
+        [tilted_normal(1e-3), tilted_normal(-1e-3, 1), -tilted_normal(5e-4)],
+    )
+    assert is_parallel_opposition(three)
+    assert np.allclose(escape_velocities(three)[:2], [[0.2, 0, 0], [-0.2, 0, 0]], atol=1e-3)
+    assert np.allclose(escape_velocities(three)[2], 0.0, atol=1e-12)  # alone on its face
+    # batched sets take the batched path: near-parallel, outside the tolerance, near-antipodal
+    batch_items = [c, outside, near_antipodal(1e-3), three]
+    batch = Contacts(
+        np.stack([b.positions for b in batch_items[:3]]),
+        np.stack([b.normals for b in batch_items[:3]]),
+    )
+    assert list(is_parallel_opposition(batch)) == [True, False, False]
+    for name in ("force", "moment", "switching", "approx_null_space"):
+        vb = LAWS[name](batch)
+        for i, item in enumerate(batch_items[:3]):
+            assert np.allclose(vb[i], LAWS[name](item), atol=1e-15), (name, i)

@@ -23,7 +23,7 @@ SHOULDER_HEIGHT = 0.346
 
 
 def dh_flange(theta: np.ndarray) -> np.ndarray:
-    """Flange position by the textbook product Rz(θ) Tz(d) Tx(a) Rx(α)."""
+    """Flange pose (4×4) by the textbook product Rz(θ) Tz(d) Tx(a) Rx(α)."""
     transform = np.eye(4)
     transform[2, 3] = SHOULDER_HEIGHT
     for (a, alpha, d), th in zip(WAM_DH, theta, strict=True):
@@ -36,7 +36,7 @@ def dh_flange(theta: np.ndarray) -> np.ndarray:
                 [0.0, 0.0, 0.0, 1.0],
             ]
         )
-    return transform[:3, 3]
+    return transform
 
 
 def random_configuration(model: mujoco.MjModel, rng: np.random.Generator) -> np.ndarray:
@@ -68,6 +68,12 @@ def test_mujoco_and_pinocchio_agree_on_fingertip_sites(robot_mj, robot_pin, rng)
 
 
 def test_flange_matches_dh_table(robot_mj, rng):
+    """Site ``wam_flange`` is DH frame 7, position AND orientation, at random configurations.
+
+    Measured agreement: 1e-15 (both are the same products of sines and cosines). Tolerances:
+    1e-9 m and 1e-9 (rotation entries), far above that rounding and far below any modelling
+    error that matters (a wrong link offset is >= 1 mm; a wrong axis or a frame turned by a
+    twist of even 1e-3 rad changes the rotation entries by 1e-3)."""
     data = mujoco.MjData(robot_mj)
     flange = robot_mj.site("wam_flange").id
     arm = [robot_mj.joint(f"wam_j{i}").qposadr[0] for i in range(1, 8)]
@@ -75,7 +81,10 @@ def test_flange_matches_dh_table(robot_mj, rng):
         q = random_configuration(robot_mj, rng)
         data.qpos[:] = q
         mujoco.mj_kinematics(robot_mj, data)
-        np.testing.assert_allclose(data.site_xpos[flange], dh_flange(q[arm]), atol=1e-6)
+        expected = dh_flange(q[arm])
+        np.testing.assert_allclose(data.site_xpos[flange], expected[:3, 3], atol=1e-9)
+        rotation = data.site_xmat[flange].reshape(3, 3)
+        np.testing.assert_allclose(rotation, expected[:3, :3], atol=1e-9)
 
 
 def test_joint_limits_are_radians(robot_mj):

@@ -1,0 +1,154 @@
+"""Ground truth and the stop check, in both contact orders.
+
+MuJoCo lists a contact's two geoms in an order of its own choosing (by geom type and id), so every
+check that looks for "robot geom against object geom" has two branches, one per order; a real
+trial exercises only the order MuJoCo happens to produce (one branch of the palm check ran 0 times
+in 62,826 checks). These tests take real contacts from a closing hand and present each of them in
+both orders (geoms swapped, contact frame negated: the force on the new geom[1] along its +normal is
+the same vector as before, so nothing physical changes) and check that the answers do not change.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from graspsim.ground_truth import collisions, object_axis, true_contacts
+from graspsim.kinematics import RobotKinematics
+from graspsim.posing import palm_over_object, place_palm
+from graspsim.scene import SceneConfig, build_scene
+from graspsim.trial.outcome import OUTCOMES, Outcome, check_stop, check_unstable
+
+
+def _swap(data: mujoco.MjData, c: int) -> None:
+    """Present contact ``c`` in the other order (the same physical contact)."""
+    g0, g1 = data.contact.geom[c].copy()
+    data.contact.geom[c] = (g1, g0)
+    data.contact.frame[c] = -data.contact.frame[c]
+
+
+@pytest.fixture(scope="module")
+def gripping():
+    """The hand closed on the towel roll until all three pads press on it (real contacts)."""
+    scene = build_scene(SceneConfig(object="towel_roll"))
+    kinematics = RobotKinematics()
+    assert place_palm(scene, kinematics, palm_over_object(scene, kinematics, 0.05)) < 1e-4
+    model, data = scene.model, scene.data
+    data.ctrl[scene.robot.hand_actuators] = [0.0, 1.0, 1.0, 1.0]
+    for _ in range(round(1.5 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    mujoco.mj_forward(model, data)
+    return scene
+
+
+def test_true_contacts_do_not_depend_on_the_contact_order(gripping):
+    scene = gripping
+    data = scene.data
+    before = true_contacts(scene)
+    # the fixture must give pad contacts of both orders' kind to mean anything: every finger
+    # touches with a normal force of a few newtons (>> the 1e-9 weight floor)
+    assert before.touching.all()
+    assert np.all(np.linalg.norm(before.forces, axis=1) > 0.1)
+    pads = [
+        c
+        for c in range(data.ncon)
+        if scene.robot.tip_geom_mask[data.contact.geom[c]].any()
+        and scene.object_geom_mask[data.contact.geom[c]].any()
+    ]
+    assert pads
+    saved_geom, saved_frame = data.contact.geom.copy(), data.contact.frame.copy()
+    try:
+        for c in pads:
+            _swap(data, c)
+        after = true_contacts(scene)
+    finally:
+        data.contact.geom[:], data.contact.frame[:] = saved_geom, saved_frame
+    # The same contacts: the only difference is the order of a few sums (rounding, 1e-15).
+    np.testing.assert_allclose(after.positions, before.positions, atol=1e-12)
+    np.testing.assert_allclose(after.normals, before.normals, atol=1e-12)
+    np.testing.assert_allclose(after.forces, before.forces, atol=1e-12)
+    # and what they say is physical: the normal points out of the object towards the pad, and
+    # the object pushes the pad outwards (force along the outward normal)
+    for k in range(3):
+        assert before.forces[k] @ before.normals[k] > 0.0
+    # the object's major axis: its body z (the roll stands upright, tilted a little by the squeeze)
+    axis = np.zeros(3)
+    mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, 1.0]), data.xquat[scene.object_body])
+    np.testing.assert_allclose(object_axis(scene), axis, atol=1e-12)
+    assert axis[2] > 0.99
+
+
+def _first_geom(scene, mask) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+@pytest.mark.parametrize("swapped", [False, True], ids=["object first", "robot first"])
+def test_collisions_name_the_culprits_in_either_order(gripping, swapped):
+    """A link (not a pad) on the object is a palm collision, named; any robot geom (pads included)
+    on the table or floor is a table collision; pads on the object are neither."""
+    scene = gripping
+    model, data = scene.model, scene.data
+    assert collisions(scene) == collisions(scene).__class__(False, False)  # pads only: no stop
+    assert check_stop(scene) is None
+    link = scene.robot.robot_geom_mask & ~scene.robot.tip_geom_mask
+    link_geom = _first_geom(scene, link)
+    object_geom = int(scene.object_geoms[0])
+    table_geom = int(scene.table_geoms[0])
+    pad_geom = int(scene.robot.tip_geoms[1])
+    saved = data.contact.geom.copy()
+    try:
+        # contact 0: a link on the object
+        data.contact.geom[0] = (object_geom, link_geom) if not swapped else (link_geom, object_geom)
+        hits = collisions(scene)
+        assert hits.palm_object and not hits.robot_table
+        assert hits.culprits == (model.geom(link_geom).name,)
+        stop = check_stop(scene)
+        assert stop.outcome == Outcome.PALM_COLLISION
+        assert stop.reason == model.geom(link_geom).name  # the record names the link
+        # contact 0: a pad on the table (pads count against the table, not against the object)
+        data.contact.geom[0] = (table_geom, pad_geom) if not swapped else (pad_geom, table_geom)
+        hits = collisions(scene)
+        assert hits.robot_table and not hits.palm_object
+        assert hits.culprits == (model.geom(pad_geom).name,)
+        stop = check_stop(scene)
+        assert stop.outcome == Outcome.TABLE_COLLISION
+        assert stop.reason == model.geom(pad_geom).name
+        # both at once: the palm collision wins, both culprits are named (sorted)
+        data.contact.geom[1] = (object_geom, link_geom) if not swapped else (link_geom, object_geom)
+        hits = collisions(scene)
+        assert hits.palm_object and hits.robot_table
+        names = sorted({model.geom(link_geom).name, model.geom(pad_geom).name})
+        assert hits.culprits == tuple(names)
+        assert check_stop(scene).outcome == Outcome.PALM_COLLISION
+        # the object on the table is no robot contact at all
+        pair = (object_geom, table_geom)
+        data.contact.geom[0] = pair[::-1] if swapped else pair
+        data.contact.geom[1] = saved[1]
+        assert not collisions(scene).robot_table
+    finally:
+        data.contact.geom[:] = saved
+
+
+def test_the_unstable_check_names_the_warning_and_finds_nan(gripping):
+    scene = gripping
+    data = scene.data
+    assert check_unstable(data) is None
+    warning = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    data.warning[warning].number = 1
+    try:
+        stop = check_unstable(data)
+        assert stop.outcome == Outcome.UNSTABLE and "mjWARN_BADQACC" in stop.reason
+        assert check_stop(scene).outcome == Outcome.UNSTABLE  # instability before collisions
+    finally:
+        data.warning[warning].number = 0
+    for field in ("qpos", "qvel"):
+        array = getattr(data, field)
+        kept = array[0]
+        array[0] = np.nan
+        try:
+            assert check_unstable(data).reason == "NaN in the state", field
+        finally:
+            array[0] = kept
+    assert check_unstable(data) is None
+    assert OUTCOMES[0] == "converged" and len(set(OUTCOMES)) == len(Outcome) == 8
