@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -24,7 +25,10 @@ from experiments.records import RECORDS, BatchError
 from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
 
 #: How a run's default output folder is named (experiments.summary.experiment_name).
-OUT_SUFFIXES = "_<law> for another law, _free with --free-object, _no_avoidance"
+OUT_SUFFIXES = (
+    "_<law> for another law, _free with --free-object, _no_avoidance appended; --set and "
+    "--config do not change it: give such a run its own --out"
+)
 
 
 def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_help: str) -> None:
@@ -48,7 +52,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_h
     parser.add_argument(
         "--out",
         type=output_path,
-        help=f"output folder (default {out_help}; {OUT_SUFFIXES} appended)",
+        help=f"output folder (default {out_help}; {OUT_SUFFIXES})",
     )
     parser.add_argument(
         "--rerun",
@@ -140,5 +144,9 @@ def run_cli(parser: OneLineParser, args: argparse.Namespace, experiment: Experim
         )
         return 130
     timing = json.loads((out / "timing.json").read_text())
-    print(report(summary, out, timing))
+    try:
+        print(report(summary, out, timing))
+        sys.stdout.flush()
+    except BrokenPipeError:  # e.g. "| head -1": the run's files are written, stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     return 0

@@ -1,6 +1,7 @@
 """Measure how well the closed loop keeps its contacts (the figures of graspsim.contact_quality).
 
-    python -m experiments.contact_quality [--trials 4] [--seed 5] [--no-avoidance]
+    python -m experiments.contact_quality [--trials 4] [--seed 5] [--no-avoidance] \
+        [--set NAME=VALUE] [--config FILE.toml]
 
 Runs ``--trials`` two-contact trials on each of the three objects (trial seeds as in the batch
 runner: ``S * 100000 + i``) and prints, per trial and pooled over all of them, the share of
@@ -14,14 +15,17 @@ from __future__ import annotations
 
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 
 from experiments.cli import (
     OneLineParser,
     add_avoidance_argument,
+    add_config_arguments,
+    add_max_ticks_argument,
     add_workers_argument,
+    config_from_args,
     non_negative_int,
     positive_int,
 )
@@ -32,9 +36,9 @@ from graspsim.trial import TrialConfig, run_trial
 OBJECTS = ("towel_roll", "squirt_bottle", "detergent_bottle")
 
 
-def _measure(job: tuple[str, int, bool]) -> tuple[str, int, str, ContactQuality]:
-    name, seed, avoidance = job
-    config = TrialConfig(object=name, contacts=2, validate=False, avoidance=avoidance)
+def _measure(job: tuple[TrialConfig, int]) -> tuple[str, int, str, ContactQuality]:
+    config, seed = job
+    name = config.object
     record = run_trial(config, seed)
     quality = contact_quality(
         record.trace, config.contacts, config.force_setpoint, 1.0 / config.control_hz
@@ -48,13 +52,27 @@ def main(argv: list[str] | None = None) -> int:
         description="How well the closed loop keeps its contacts while sliding (two contacts, "
         "towel roll and both bottles).",
     )
-    parser.add_argument("--trials", type=positive_int, default=4, help="trials per object")
-    parser.add_argument("--seed", type=non_negative_int, default=5, help="base seed (default 5)")
+    parser.add_argument(
+        "--trials", type=positive_int, default=4, help="trials per object (default 4)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=non_negative_int,
+        default=5,
+        help="base seed S: trial i runs with seed S*100000+i (default 5)",
+    )
     add_workers_argument(parser)
     add_avoidance_argument(parser)
+    add_max_ticks_argument(parser)
+    add_config_arguments(parser)
     args = parser.parse_args(argv)
+    # Two contacts and no validation (this command's figures); every object in turn.
+    config = config_from_args(parser, args, contacts=2, validate=False)
+    named = {name for name, _ in args.set} | set(args.config or {})
+    if "object" in named:
+        parser.error(f"object: this command runs each of {', '.join(OBJECTS)}")
     jobs = [
-        (name, trial_seed(args.seed, i), not args.no_avoidance)
+        (replace(config, object=name), trial_seed(args.seed, i))
         for name in OBJECTS
         for i in range(args.trials)
     ]

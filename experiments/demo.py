@@ -1,14 +1,17 @@
 """Headless demo: put the hand over the towel roll, close it, print the fingertip load cells, and
 write a rerun trace.
 
-    python -m experiments.demo [--object towel_roll] [--rerun demo.rrd] [--seconds 3]
+    python -m experiments.demo [--object towel_roll] [--rerun out/demo.rrd] [--seconds 3]
 
-Open the trace with ``rerun demo.rrd``.
+The trace goes to ``out/demo.rrd`` by default (replaced by the next demo; any other ``--rerun``
+file that exists is refused), written under a temporary name and renamed when complete. Open it
+with ``rerun out/demo.rrd``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -16,6 +19,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
+from experiments.cli import OneLineParser, object_name, output_path, positive_float
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cells import FingertipLoadCells
 from graspsim.model_files import OBJECTS
@@ -24,32 +28,61 @@ from graspsim.robot_index import FINGERS
 from graspsim.scene import SceneConfig, build_scene
 
 FINGER_CLOSE_TARGET = 1.0  # rad on the inner joints: past contact, so the fingers squeeze
+#: Where the trace goes without ``--rerun``.
+DEFAULT_TRACE = Path("out/demo.rrd")
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(
-        prog="python -m experiments.demo", description=__doc__.split("\n\n")[0]
-    )
-    parser.add_argument("--object", default="towel_roll", choices=sorted(OBJECTS))
+    parser = OneLineParser(prog="python -m experiments.demo", description=__doc__.split("\n\n")[0])
     parser.add_argument(
-        "--rerun", type=Path, default=Path("demo.rrd"), help="trace to write (default demo.rrd)"
+        "--object",
+        type=object_name,
+        default="towel_roll",
+        help="towel_roll (default), squirt_bottle (squirt) or detergent_bottle (detergent)",
     )
-    parser.add_argument("--seconds", type=float, default=3.0, help="simulated time (default 3)")
+    parser.add_argument(
+        "--rerun",
+        type=output_path,
+        default=DEFAULT_TRACE,
+        metavar="FILE.rrd",
+        help=f"trace to write (default {DEFAULT_TRACE}, replaced by each demo; another file "
+        "that exists is refused)",
+    )
+    parser.add_argument(
+        "--seconds", type=positive_float, default=3.0, help="simulated time, at most 60 (default 3)"
+    )
     args = parser.parse_args(argv)
-    if not 0 < args.seconds <= 60:
-        parser.error("--seconds must be in (0, 60]")
+    if args.seconds > 60:
+        parser.error("argument --seconds: at most 60")
+    if args.rerun.is_dir():
+        parser.error(f"--rerun {args.rerun} is a folder, not a file")
+    if args.rerun.exists() and args.rerun != DEFAULT_TRACE:
+        parser.error(f"{args.rerun} exists: remove it or choose another name (not overwritten)")
+    try:
+        args.rerun.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        parser.error(f"cannot create folder {args.rerun.parent}: {error.strerror or error}")
+    if not os.access(args.rerun.parent, os.W_OK):
+        parser.error(f"cannot write in folder {args.rerun.parent}")
     return args
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    temporary = args.rerun.with_name(f".{args.rerun.stem}.tmp{args.rerun.suffix}")
+    print(f"writing the trace to {args.rerun}", flush=True)
     try:
-        args.rerun.parent.mkdir(parents=True, exist_ok=True)
-        args.rerun.touch()
-    except OSError as error:
-        print(f"error: cannot write {args.rerun}: {error.strerror}", file=sys.stderr)
-        return 2
+        code = _demo(args, temporary)
+    except KeyboardInterrupt:
+        code = 130
+        print(f"\ninterrupted: {args.rerun} not written", file=sys.stderr)
+    finally:
+        temporary.unlink(missing_ok=True)
+    return code
 
+
+def _demo(args: argparse.Namespace, temporary: Path) -> int:
+    """Close the hand for ``args.seconds``, trace to ``temporary``, rename it to ``args.rerun``."""
     scene = build_scene(SceneConfig(object=args.object))
     model, data, robot = scene.model, scene.data, scene.robot
     obj = OBJECTS[args.object]
@@ -60,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     cells.tare(data)
 
     rec = rr.RecordingStream("graspsim_demo")
-    rec.save(str(args.rerun))
+    rec.save(str(temporary))
     data.ctrl[robot.hand_actuators[1:]] = FINGER_CLOSE_TARGET
     steps_per_frame = round(0.02 / model.opt.timestep)
     for _ in range(round(args.seconds / 0.02)):
@@ -79,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             print("error: MuJoCo warned during the demo", file=sys.stderr)
             return 1
     rec.flush()
+    os.replace(temporary, args.rerun)
 
     print(f"{args.object}: {args.seconds:.1f} s simulated, fingers closed to {FINGER_CLOSE_TARGET}")
     print(f"{'finger':6} {'Fx':>8} {'Fy':>8} {'Fz':>8} {'|F| N':>8}   (world frame, on the tip)")
