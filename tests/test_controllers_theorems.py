@@ -153,12 +153,15 @@ def test_exact_null_space_converges(surf, k):
 
 
 def test_projector_choice_decides_two_contact_convergence_on_box():
-    """The design choice, tested: on the rounded box with two contacts the damped projector
-    converges from >= 95 % of starts, the strict pseudo-inverse from at most half of them."""
+    """The design choice, tested as the README states it: on the rounded box (p = 4) with two
+    contacts the damped projector converges from every start (100 %), the strict pseudo-inverse
+    from about 5 %. Measured on these 60 starts: 60/60 and 3/60 (seeds 61, 62: 60/60 and 3/60,
+    5/60). The strict bound 10 % (6/60) leaves two starts of room over the worst measured seed
+    and sits 90 points below the damped projector's rate, the effect the test is about."""
     damped = run(BOX, 2, "approx_null_space", seed=60)
     strict = run(BOX, 2, "approx_null_space", seed=60, damping=0.0)
-    assert damped.success.mean() >= 0.95
-    assert strict.success.mean() <= 0.5
+    assert damped.success.all()
+    assert strict.success.mean() <= 0.10
 
 
 def test_approx_null_space_measured_on_capsule_and_box():

@@ -55,7 +55,14 @@ def box_scene(box_pos, box_half):
 
 
 def test_tared_load_cell_equals_contact_wrench():
-    """F3 presses its fingertip on a fixed box; the cell must read the solver's contact wrench."""
+    """F3 presses its fingertip on a fixed box; the cell must read the solver's contact wrench.
+
+    Two presses that differ (servo targets 0.55 and 0.7 rad against a face at 0.5 rad: measured
+    2.6 N and 11.1 N) so that a cell reading a constant cannot pass. Tolerance 0.01 N on the
+    force: the tip-weight compensation this tests is worth 0.08 N here (the error without it;
+    0.10-0.11 N with the weight rotated the wrong way), and the measured error is <= 5e-6 N
+    (solver tolerance). Torque at the site: 1e-6 N·m, against a measured error <= 4e-9 N·m and
+    torques of 3e-5 / 1e-3 N·m (a torque read in the wrong frame errs by about its size)."""
     kin = RobotKinematics()
     rotation = look_at_rotation(np.array([0.1, 0.0, -1.0]))
     palm = pin.SE3(rotation, np.array([0.55, 0.0, 0.40]))
@@ -80,7 +87,8 @@ def test_tared_load_cell_equals_contact_wrench():
     cells.tare(data)
     box_geom = model.geom("box").id
     tip_geom = robot.tip_geoms[2]
-    for target, label in [(0.9, "light"), (1.4, "firm")]:
+    pressed = {}
+    for target, label in [(0.55, "light"), (0.7, "firm")]:
         data.ctrl[robot.hand_actuators[3]] = target
         step(model, data, 1.5)
         contacts = [c for c in range(data.ncon) if box_geom in data.contact.geom[c]]
@@ -100,11 +108,11 @@ def test_tared_load_cell_equals_contact_wrench():
             truth[:3] += sign * force
             truth[3:] += sign * (torque + np.cross(contact.pos - data.site_xpos[site], force))
         measured = cells.contact_wrench_world(data)[2]
-        scale = np.linalg.norm(truth[:3])
-        assert scale > 0.2, label
-        assert np.linalg.norm(measured[:3] - truth[:3]) <= 0.02 * scale, label
-        torque_scale = np.linalg.norm(truth[3:]) + 0.012 * scale
-        assert np.linalg.norm(measured[3:] - truth[3:]) <= 0.02 * torque_scale, label
+        pressed[label] = np.linalg.norm(truth[:3])
+        assert np.linalg.norm(measured[:3] - truth[:3]) <= 0.01, label
+        assert np.linalg.norm(measured[3:] - truth[3:]) <= 1e-6, label
+    # the presses differ by far more than the tolerance (measured 2.6 N and 11.1 N)
+    assert pressed["light"] > 1.0 and pressed["firm"] > 2.0 * pressed["light"]
 
 
 @pytest.mark.parametrize(

@@ -181,10 +181,12 @@ def _true_normal_forces(record):
 
 
 def test_normal_force_stays_near_setpoint_while_sliding(converging_record, three_contact_record):
-    """Setpoint 1 N. Measured (2 contacts seed 3 / 3 contacts seed 16): 771 / 1233 samples,
-    median 0.96 / 0.93 N, 86 % / 86 % within ±50 %. The 0.8 floor sits 6 points below the
-    measurement and far above what a broken admittance gives (a sign error drives the force to
-    0 or the cap within a few ticks); the issue's target of 98 % is not met."""
+    """Setpoint 1 N. Measured (2 contacts seed 3 / 3 contacts seed 16, 2026-12-14): 732 / 1233
+    samples, median 0.96 / 0.93 N, 92.5 % / 86.3 % within ±50 %. The 0.8 floor sits 6 and 12
+    points below the measurements (80 and 150 samples, not one) and far above what a broken
+    admittance gives (a sign error drives the force to 0 or the cap within a few ticks: a share
+    near 0); the sample floor 500 sits 230 below the smaller count (a lost contact for a third
+    of the trial would cross it). The issue's target of 98 % is not met."""
     for record in (converging_record[1], three_contact_record):
         forces = _true_normal_forces(record)
         assert len(forces) > 500
@@ -193,8 +195,12 @@ def test_normal_force_stays_near_setpoint_while_sliding(converging_record, three
 
 
 def test_true_tangential_displacement_follows_the_command(converging_record, three_contact_record):
-    """Median over sliding ticks: magnitude within 20 %, direction within 15°. Measured: ratio
-    0.94 / 0.90, direction 4.6° / 4.9° (2 / 3 contacts), collision rows active or not."""
+    """Median over sliding ticks: magnitude within 20 %, direction within 15°. Measured
+    (2026-12-14): 560 / 694 samples, ratio 0.95 / 0.90, direction 4.5° / 4.9° (2 / 3 contacts),
+    collision rows active or not. The bounds sit 10 points and 10° beyond the measurements and
+    well inside what a broken tracking gives (a wrong sign: direction 180°; the 1 + Rκ pad
+    correction is worth 24 % on the roll, R = 12 mm, κ = 1/50 mm, so without it the ratios
+    would fall to about 0.77 / 0.73)."""
     for record in (converging_record[1], three_contact_record):
         ratios, angles = [], []
         for previous, current in _sliding_pairs(record):
