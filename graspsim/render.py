@@ -72,7 +72,7 @@ class View:
 
 #: Named views. The robot stands at the world origin, the object on the table along +x.
 VIEWS: dict[str, View] = {
-    "across": View(azimuth=None, elevation=-20.0, distance=0.55),
+    "across": View(azimuth=None, elevation=-20.0, distance=0.45),
     "front": View(azimuth=180.0, elevation=-20.0, distance=0.6),
     "side": View(azimuth=90.0, elevation=-15.0, distance=0.6),
     "top": View(azimuth=180.0, elevation=-80.0, distance=0.6),
@@ -469,11 +469,16 @@ class VideoObserver(_FrameObserver):
         else:
             self._last = state
 
+    def kept(self) -> list[FrameState]:
+        """The states of the frames, in order: control's start, every ``every``-th tick, the
+        last tick."""
+        return self.states + ([self._last] if self._last is not None else [])
+
     def __len__(self) -> int:
         """How many frames :meth:`frames` gives."""
-        return len(self.states) + (self._last is not None)
+        return len(self.kept())
 
     def frames(self) -> Iterator[np.ndarray]:
-        """The frames in order: control's start, every ``every``-th tick, the last tick."""
-        for state in self.states + ([self._last] if self._last is not None else []):
+        """The frames of :meth:`kept`, rendered one at a time."""
+        for state in self.kept():
             yield self.render(state)

@@ -1,0 +1,467 @@
+"""Pictures of trials on disk: each trial's start and final grasp as PNGs, a contact sheet of a
+run's final grasps, and a trial's video.
+
+    python -m experiments.snapshots out/towel_roll_2        # -> out/towel_roll_2/contact_sheet.png
+
+- :func:`write_trial_snapshots` writes ``seed_<seed>_start.png`` and ``seed_<seed>_final.png``
+  (rendered by a :class:`graspsim.render.SnapshotObserver`) into a run's ``snapshots/`` folder,
+  each with a caption strip and the trial's seed, outcome and configuration in a PNG text chunk
+  (``graspsim``, JSON), so that the folder alone makes the contact sheet.
+- :func:`contact_sheet` / :func:`write_contact_sheet`: the final grasps of a run on one grid,
+  converged trials first, then the failed ones, by seed within each; a tile's border and label
+  are green for converged, red for failed, the label naming seed and outcome.
+- :func:`write_video`: frames to an mp4 (H.264 through ffmpeg, from ``imageio-ffmpeg`` or the
+  ``PATH``) or, without ffmpeg or for a ``.gif`` name, an animated GIF (Pillow).
+
+Every file is written atomically (:func:`experiments.records.write_atomically`). Bad input on
+the command line is one error line and exit code 2.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import shutil
+import subprocess
+import sys
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont, PngImagePlugin
+
+from experiments.cli import OneLineParser, output_path, positive_int
+from experiments.records import write_atomically
+from graspsim.render import SnapshotObserver, VideoObserver
+
+#: The run folder's subfolder of per-trial pictures, and the contact sheet beside the figures.
+SNAPSHOTS = "snapshots"
+CONTACT_SHEET = "contact_sheet.png"
+#: PNG text chunk holding a picture's trial (JSON).
+INFO_KEY = "graspsim"
+#: Record fields kept with each picture.
+INFO_FIELDS = ("seed", "object", "contacts", "law", "outcome", "reason", "ticks", "avoidance")
+CONVERGED = "converged"
+#: Tile colours (RGB): converged, failed; the sheet's background and text.
+GREEN = (40, 160, 70)
+RED = (200, 45, 45)
+BACKGROUND = (250, 250, 250)
+TEXT = (20, 20, 20)
+#: Caption strip of a per-trial picture, and a tile's label strip and border (pixels).
+CAPTION_HEIGHT = 26
+LABEL_HEIGHT = 22
+BORDER = 4
+HEADER_HEIGHT = 46
+#: Video defaults: frames per second (with VideoObserver(every=5) at 50 Hz: twice real time).
+FPS = 20
+
+
+class SnapshotError(Exception):
+    """A problem with the input or output of pictures: one line, exit code 2 on the CLI."""
+
+
+def _font(size: int) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
+    try:
+        return ImageFont.load_default(size=size)
+    except (TypeError, OSError):  # Pillow without FreeType: the fixed bitmap font
+        return ImageFont.load_default()
+
+
+def _png(image: Image.Image, info: dict | None = None) -> bytes:
+    """``image`` as PNG bytes, ``info`` in its :data:`INFO_KEY` text chunk."""
+    chunk = PngImagePlugin.PngInfo()
+    if info is not None:
+        chunk.add_text(INFO_KEY, json.dumps(info, allow_nan=False))
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG", pnginfo=chunk, optimize=False)
+    return buffer.getvalue()
+
+
+def captioned(frame: np.ndarray, text: str, height: int = CAPTION_HEIGHT) -> Image.Image:
+    """``frame`` with a strip of ``height`` pixels below it holding ``text``."""
+    image = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+    out = Image.new("RGB", (image.width, image.height + height), BACKGROUND)
+    out.paste(image, (0, 0))
+    ImageDraw.Draw(out).text((6, image.height + 5), text, fill=TEXT, font=_font(14))
+    return out
+
+
+def label_frame(frame: np.ndarray, text: str) -> np.ndarray:
+    """``frame`` with ``text`` in its top-left corner on a dark box (a video's tick counter)."""
+    image = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+    draw = ImageDraw.Draw(image)
+    font = _font(13)
+    left, top, right, bottom = draw.textbbox((6, 4), text, font=font)
+    draw.rectangle((left - 3, top - 2, right + 3, bottom + 2), fill=(0, 0, 0))
+    draw.text((6, 4), text, fill=(255, 255, 255), font=font)
+    return np.asarray(image)
+
+
+def _trial_info(record: dict) -> dict:
+    return {name: record.get(name) for name in INFO_FIELDS}
+
+
+def _caption(info: dict, phase: str, tick: int) -> str:
+    outcome = info.get("outcome") or "?"
+    reason = f" ({info['reason']})" if info.get("reason") else ""
+    when = "control start" if phase == "start" else f"final, tick {tick}" if tick >= 0 else "end"
+    arrows = "; arrows: sensed normals" if tick >= 0 else "; no control phase"
+    return (
+        f"{info.get('object')} {info.get('contacts')} contacts, seed {info.get('seed')}: "
+        f"{when}; {outcome}{reason}{arrows}"
+    )
+
+
+def snapshot_path(folder: Path, seed: int, phase: str) -> Path:
+    """Where the ``phase`` ("start" or "final") picture of trial ``seed`` goes in ``folder``."""
+    return Path(folder) / f"seed_{seed}_{phase}.png"
+
+
+def write_trial_snapshots(observer: SnapshotObserver, record: dict, folder: Path) -> list[Path]:
+    """Render the start and final grasp the ``observer`` kept of the trial of ``record`` (its
+    JSON record) into ``folder`` (created if needed) as captioned PNGs; returns the files.
+
+    A trial that stopped before control gets its end state as its final picture (the state
+    of its process's scene, :func:`graspsim.trial.scene_for`) and no start picture."""
+    from graspsim.trial import scene_for
+
+    if observer.final is None:
+        scene = scene_for(record["object"])
+        observer.capture_end(scene.model, scene.data)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    info = _trial_info(record)
+    written = []
+    for phase, state, render in (
+        ("start", observer.start, observer.start_frame),
+        ("final", observer.final, observer.final_frame),
+    ):
+        if state is None:
+            continue
+        frame = render()
+        image = captioned(frame, _caption(info, phase, state.tick))
+        meta = {**info, "phase": phase, "tick": state.tick, "frame_height": frame.shape[0]}
+        path = snapshot_path(folder, int(record["seed"]), phase)
+        write_atomically(path, _png(image, meta))
+        written.append(path)
+    return written
+
+
+def read_info(path: Path) -> dict:
+    """The trial a picture of :func:`write_trial_snapshots` shows (its text chunk)."""
+    with Image.open(path) as image:
+        text = image.text.get(INFO_KEY) if hasattr(image, "text") else None
+    if text is None:
+        raise SnapshotError(f"{path} is not a graspsim snapshot (no {INFO_KEY!r} text chunk)")
+    return json.loads(text)
+
+
+# -- the contact sheet ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SheetLayout:
+    """The grid of a contact sheet of ``count`` tiles: ``columns`` × ``rows`` cells of
+    ``cell`` pixels (the thumbnail, its label strip and border), a header strip on top."""
+
+    count: int
+    columns: int
+    rows: int
+    thumbnail: tuple[int, int]
+
+    @classmethod
+    def of(cls, count: int, columns: int | None = None, tile_width: int = 240) -> SheetLayout:
+        """The layout of ``count`` tiles, ``columns`` wide (default: a near-square grid,
+        ``ceil(sqrt(count))``), thumbnails ``tile_width`` wide at the frames' 4:3."""
+        if count < 1:
+            raise SnapshotError("a contact sheet needs at least one picture")
+        columns = min(count, columns or math.ceil(math.sqrt(count)))
+        return cls(count, columns, math.ceil(count / columns), (tile_width, tile_width * 3 // 4))
+
+    @property
+    def cell(self) -> tuple[int, int]:
+        width, height = self.thumbnail
+        return width + 2 * BORDER, height + LABEL_HEIGHT + 2 * BORDER
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """The sheet's (width, height) in pixels."""
+        width, height = self.cell
+        return self.columns * width, HEADER_HEIGHT + self.rows * height
+
+    def origin(self, index: int) -> tuple[int, int]:
+        """The top-left pixel of cell ``index`` (row-major)."""
+        width, height = self.cell
+        row, column = divmod(index, self.columns)
+        return column * width, HEADER_HEIGHT + row * height
+
+
+@dataclass(frozen=True)
+class Tile:
+    """One trial's final grasp on the sheet."""
+
+    image: Image.Image
+    info: dict
+
+    @property
+    def converged(self) -> bool:
+        return self.info.get("outcome") == CONVERGED
+
+
+def read_tiles(folder: Path) -> list[Tile]:
+    """The final-grasp pictures in ``folder`` (a run folder or its ``snapshots/``), their
+    caption strips cut off, in sheet order: converged first, then failed, by seed."""
+    folder = Path(folder)
+    if (folder / SNAPSHOTS).is_dir():
+        folder = folder / SNAPSHOTS
+    if not folder.is_dir():
+        raise SnapshotError(f"{folder}: not a folder")
+    tiles = []
+    for path in folder.glob("seed_*_final.png"):
+        info = read_info(path)
+        with Image.open(path) as image:
+            frame = image.convert("RGB")
+        height = info.get("frame_height") or frame.height
+        tiles.append(Tile(frame.crop((0, 0, frame.width, height)), info))
+    if not tiles:
+        raise SnapshotError(f"{folder} holds no final-grasp pictures (seed_*_final.png)")
+    tiles.sort(key=lambda tile: (not tile.converged, int(tile.info.get("seed") or 0)))
+    return tiles
+
+
+def _header(tiles: list[Tile]) -> tuple[str, str]:
+    """The sheet's two header lines: what ran, and the counts and the legend."""
+    first = tiles[0].info
+    converged = sum(tile.converged for tile in tiles)
+    failed = len(tiles) - converged
+    procedure = "" if first.get("avoidance", True) else ", no avoidance"
+    return (
+        f"{first.get('object')}, {first.get('contacts')} contacts, {first.get('law')}"
+        f"{procedure}: final grasps of {len(tiles)} trials",
+        f"{converged} converged (green), {failed} failed (red); arrows: sensed contact normals",
+    )
+
+
+def contact_sheet(
+    tiles: list[Tile], columns: int | None = None, tile_width: int = 240
+) -> Image.Image:
+    """The ``tiles`` on one grid (:class:`SheetLayout`), each labelled with its seed and
+    outcome and framed green (converged) or red (failed), a header line counting them."""
+    layout = SheetLayout.of(len(tiles), columns, tile_width)
+    sheet = Image.new("RGB", layout.size, BACKGROUND)
+    draw = ImageDraw.Draw(sheet)
+    header_font = _font(15)
+    for line, text in enumerate(_header(tiles)):
+        text = _fit(draw, text, header_font, layout.size[0] - 16)
+        draw.text((8, 5 + 19 * line), text, fill=TEXT, font=header_font)
+    font = _font(13)
+    cell_width, cell_height = layout.cell
+    for index, tile in enumerate(tiles):
+        x, y = layout.origin(index)
+        colour = GREEN if tile.converged else RED
+        draw.rectangle((x, y, x + cell_width - 1, y + cell_height - 1), fill=colour)
+        sheet.paste(
+            tile.image.resize(layout.thumbnail, Image.Resampling.LANCZOS), (x + BORDER, y + BORDER)
+        )
+        info = tile.info
+        reason = f" ({info['reason']})" if info.get("reason") and not tile.converged else ""
+        text = f"seed {info.get('seed')}: {info.get('outcome')}{reason}"
+        label_y = y + BORDER + layout.thumbnail[1]
+        draw.text(
+            (x + BORDER + 3, label_y + 3),
+            _fit(draw, text, font, layout.thumbnail[0] - 6),
+            fill=(255, 255, 255),
+            font=font,
+        )
+    return sheet
+
+
+def _fit(draw: ImageDraw.ImageDraw, text: str, font, width: int) -> str:
+    """``text`` cut (with an ellipsis) to ``width`` pixels."""
+    if draw.textlength(text, font=font) <= width:
+        return text
+    while text and draw.textlength(text + "…", font=font) > width:
+        text = text[:-1]
+    return text + "…"
+
+
+def write_contact_sheet(
+    folder: Path, out: Path | None = None, columns: int | None = None, tile_width: int = 240
+) -> Path:
+    """The contact sheet of the final-grasp pictures in run ``folder`` (or its
+    ``snapshots/``), written to ``out`` (default: ``contact_sheet.png`` in the run folder)."""
+    folder = Path(folder)
+    tiles = read_tiles(folder)
+    if out is None:
+        run = folder.parent if folder.name == SNAPSHOTS else folder
+        out = run / CONTACT_SHEET
+    write_atomically(out, _png(contact_sheet(tiles, columns, tile_width)))
+    return out
+
+
+# -- videos -------------------------------------------------------------------------------------
+
+
+def ffmpeg() -> str | None:
+    """An ffmpeg executable (imageio-ffmpeg's, else one on the PATH), or None."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return shutil.which("ffmpeg")
+    try:
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError:
+        return shutil.which("ffmpeg")
+
+
+def video_path(path: Path) -> Path:
+    """The file :func:`write_video` writes for ``path``: ``path`` itself for a ``.gif``, or an
+    ``.mp4`` when ffmpeg is there; the ``.gif`` beside it for an ``.mp4`` without ffmpeg.
+    SnapshotError for any other name."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".mp4", ".gif"):
+        raise SnapshotError(f"a video is .mp4 or .gif, not {path.name!r}")
+    if suffix == ".mp4" and ffmpeg() is None:
+        return path.with_suffix(".gif")
+    return path
+
+
+def write_video(frames: Iterable[np.ndarray], path: Path, fps: float = FPS) -> Path:
+    """Write ``frames`` (RGB uint8, one size) as a video at ``fps`` frames per second to
+    :func:`video_path` of ``path``; returns the file written. SnapshotError without frames."""
+    target = video_path(path)
+    if target.suffix.lower() == ".mp4":
+        _write_mp4(frames, target, fps)
+    else:
+        _write_gif(frames, target, fps)
+    return target
+
+
+def _write_gif(frames: Iterable[np.ndarray], path: Path, fps: float) -> None:
+    images = [
+        Image.fromarray(np.asarray(frame, dtype=np.uint8)).quantize(
+            256, method=Image.Quantize.FASTOCTREE
+        )
+        for frame in frames
+    ]
+    if not images:
+        raise SnapshotError("no frames to write")
+    buffer = io.BytesIO()
+    images[0].save(
+        buffer,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000.0 / fps),
+        loop=0,
+    )
+    write_atomically(path, buffer.getvalue())
+
+
+def _write_mp4(frames: Iterable[np.ndarray], path: Path, fps: float) -> None:
+    executable = ffmpeg()
+    if executable is None:
+        raise SnapshotError("no ffmpeg for an mp4 (pip install imageio-ffmpeg, or write a .gif)")
+    iterator = iter(frames)
+    first = next(iterator, None)
+    if first is None:
+        raise SnapshotError("no frames to write")
+    height, width = first.shape[:2]
+    temporary = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    command = [
+        executable, "-loglevel", "error", "-y",
+        "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{fps}",
+        "-i", "-",
+        "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
+        "-c:v", "libx264", "-pix_fmt", "yuv420p", "-movflags", "+faststart",
+        str(temporary),
+    ]  # fmt: skip
+    process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdin is not None
+    try:
+        for frame in _chain(first, iterator):
+            process.stdin.write(np.ascontiguousarray(frame, dtype=np.uint8).tobytes())
+        process.stdin.close()
+        error = process.stderr.read().decode(errors="replace") if process.stderr else ""
+        if process.wait() != 0:
+            raise SnapshotError(f"ffmpeg failed: {error.strip().splitlines()[-1:] or '?'}")
+        temporary.replace(path)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        temporary.unlink(missing_ok=True)
+
+
+def _chain(first: np.ndarray, rest) -> Iterable[np.ndarray]:
+    yield first
+    yield from rest
+
+
+def write_trial_video(
+    observer: VideoObserver, record: dict, path: Path, control_hz: float, fps: float = FPS
+) -> Path:
+    """The frames the ``observer`` kept of the trial of ``record``, each labelled with the seed,
+    tick and trial time, written by :func:`write_video`; returns the file written."""
+    states = observer.kept()
+    seed, outcome = record.get("seed"), record.get("outcome")
+
+    def labelled():
+        for state, frame in zip(states, observer.frames(), strict=True):
+            seconds = state.tick / control_hz
+            yield label_frame(
+                frame,
+                f"seed {seed} ({outcome}): tick {state.tick}, {seconds:.2f} s; "
+                "arrows: sensed normals",
+            )
+
+    return write_video(labelled(), path, fps)
+
+
+# -- command line -------------------------------------------------------------------------------
+
+
+def build_parser() -> OneLineParser:
+    parser = OneLineParser(
+        prog="python -m experiments.snapshots",
+        description="Make the contact sheet of a run's final grasps from its snapshots/ "
+        "(written by a batch command with --snapshots).",
+    )
+    parser.add_argument(
+        "run", type=output_path, metavar="OUT", help="the run folder (or its snapshots/)"
+    )
+    parser.add_argument(
+        "--sheet",
+        type=output_path,
+        metavar="FILE.png",
+        help=f"write here (default OUT/{CONTACT_SHEET})",
+    )
+    parser.add_argument(
+        "--columns", type=positive_int, help="tiles per row (default: a near-square grid)"
+    )
+    parser.add_argument(
+        "--tile-width",
+        type=positive_int,
+        default=240,
+        help="thumbnail width in pixels (default 240)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        path = write_contact_sheet(args.run, args.sheet, args.columns, args.tile_width)
+    except SnapshotError as error:
+        parser.error(str(error))
+    except OSError as error:
+        parser.error(f"cannot write {error.filename or 'the sheet'}: {error.strerror or error}")
+    print(f"contact sheet: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
