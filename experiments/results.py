@@ -25,9 +25,10 @@ crash, keeps its last record). Columns:
 - ``run``: the run folder (or the file) the row came from, ``experiment``: the run's name from
   its ``summary.json`` when there is one;
 - ``config_<field>`` for every field of the run's ``run.json`` configuration (the
-  :class:`graspsim.trial.TrialConfig` the batch ran with; dicts such as ``config_law_params``
-  as JSON text, so that they can be grouped on). Several runs concatenate, so a comparison is a
-  ``groupby`` on a ``config_`` column.
+  :class:`graspsim.trial.TrialConfig` the batch ran with, typed by the field; dicts such as
+  ``config_law_params`` as JSON text, so that they can be grouped on). Several runs
+  concatenate, so a comparison is a ``groupby`` on a ``config_`` column (``dropna=False`` to
+  keep a group whose field is None, e.g. ``config_friction``).
 
 :func:`load_history` gives the per-tick history in long format: ``run``, ``seed``, ``tick``
 (from 1) and one column per quantity (``eps_f_sensed``, ``eps_m_sensed``, ``eps_f_true``,
@@ -48,7 +49,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from experiments.cli import OneLineParser, output_path
+from experiments.cli import OneLineParser, config_fields, output_path
 from experiments.records import RECORDS, BatchError, read_records
 from graspsim.robot_index import FINGERS
 from graspsim.trial import TrialRecord
@@ -203,9 +204,14 @@ def _schema() -> dict[str, str]:
 
 
 def _typed(frame: pd.DataFrame) -> pd.DataFrame:
-    """The schema's dtypes (None as NaN / <NA>); integer columns without a gap as int64 and
-    boolean ones as bool."""
-    for column, dtype in _schema().items():
+    """The schema's dtypes, and those of the TrialConfig fields for the ``config_`` columns
+    (None as NaN / <NA>); integer columns without a gap as int64 and boolean ones as bool."""
+    schema = _schema()
+    for name, hint in config_fields().items():
+        dtype = _dtype(hint)
+        if dtype:
+            schema[f"config_{name}"] = dtype
+    for column, dtype in schema.items():
         if column not in frame:
             continue
         series = frame[column]
