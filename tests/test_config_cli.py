@@ -14,7 +14,7 @@ import pytest
 import experiments.cli as cli
 from experiments import bottles, towel_roll
 from experiments import trial as trial_command
-from experiments.cli import OneLineParser, add_config_arguments, config_from_args, config_fields
+from experiments.cli import OneLineParser, add_config_arguments, config_fields, config_from_args
 from graspsim.trial import TrialConfig
 
 
