@@ -13,9 +13,12 @@ interrupted comparison.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from experiments.batch import run_batch
 from experiments.cli import (
@@ -27,16 +30,19 @@ from experiments.cli import (
     output_path,
     positive_int,
 )
-from experiments.records import BatchError
+from experiments.records import RECORDS, BatchError
 from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
 from graspsim.trial import TrialConfig
 
 LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")
+#: The null-space law's rows: its curvature source and the row's name (its batch folder).
+CURVATURE_ROWS = {"oracle": "null_space", "estimated": "null_space_estimated"}
 LABELS = {
     "force": "force (eq. 3)",
     "switching": "switching (eq. 18)",
     "approx_null_space": "approx_null_space (eq. 25)",
     "null_space": "null_space (eq. 7, oracle curvature)",
+    "null_space_estimated": "null_space (eq. 7, estimated curvature)",
 }
 EXPERIMENTS = {
     "towel_roll_2": ("towel_roll", 2),
@@ -44,6 +50,28 @@ EXPERIMENTS = {
     "squirt_bottle": ("squirt_bottle", 2),
     "detergent_bottle": ("detergent_bottle", 2),
 }
+
+
+def _law_list(value: str) -> tuple[str, ...]:
+    """argparse type: a comma-separated subset of ``LAWS_COMPARED`` (in the table's order)."""
+    names = [name.strip() for name in value.split(",") if name.strip()]
+    unknown = [name for name in names if name not in LAWS_COMPARED]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown law {', '.join(unknown) or repr(value)} (known: {', '.join(LAWS_COMPARED)})"
+        )
+    return tuple(law for law in LAWS_COMPARED if law in names)
+
+
+def curvature_error(path: Path) -> dict:
+    """Pooled over the trials in ``path`` (a ``trials.jsonl``), the per-tick median relative
+    errors of the estimated shape operators (the history's ``curvature_error``): their median,
+    and how many ticks had a curved contact to measure."""
+    values = []
+    for line in path.read_text().splitlines():
+        history = json.loads(line).get("history") or {}
+        values.extend(v for v in history.get("curvature_error", []) if v is not None)
+    return {"median": float(np.median(values)) if values else None, "ticks": len(values)}
 
 
 def build_parser() -> OneLineParser:
@@ -65,6 +93,20 @@ def build_parser() -> OneLineParser:
     parser.add_argument(
         "--resume", action="store_true", help="continue an interrupted comparison in OUT"
     )
+    parser.add_argument(
+        "--laws",
+        type=_law_list,
+        default=LAWS_COMPARED,
+        help=f"comma-separated laws to compare (default: {','.join(LAWS_COMPARED)})",
+    )
+    parser.add_argument(
+        "--curvature",
+        choices=("oracle", "estimated", "both"),
+        default="both",
+        help="shape operators of the null_space law (eq. 7): the object's analytic ones "
+        "(oracle), estimated from the sensed contacts (estimated), or a row of each (both, the "
+        "default)",
+    )
     add_avoidance_argument(parser)
     add_max_ticks_argument(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -72,7 +114,8 @@ def build_parser() -> OneLineParser:
 
 
 def row(experiment: str, law: str, summary: dict) -> dict:
-    """One line of the table from a batch summary."""
+    """One line of the table from a batch summary (``law``: the row's name, a law or
+    ``null_space_estimated``)."""
     conv = summary["convergence"]
     unsupported = [
         reason
@@ -122,6 +165,16 @@ def markdown(rows: list[dict], trials: int, seed: int) -> str:
             f"| {_cell(r['eps_m_final_median'], '.2g')} | {_cell(r['epsilon_median'], '.3f')} "
             f"| {_cell(r['force_closure_rate'], '.0%')} | {_cell(r['lift_rate'], '.0%')} |"
         )
+    errors = [r for r in rows if r.get("curvature_error_ticks")]
+    if errors:
+        lines.append("")
+        lines.extend(
+            f"Estimated curvature, {r['experiment']}: median relative error "
+            f"|Ŝ − S|_F / |S|_F against the analytic shape operator "
+            f"{_cell(r['curvature_error_median'], '.0%')} over {r['curvature_error_ticks']} ticks "
+            "with a curved contact."
+            for r in errors
+        )
     notes = sorted({(r["label"], r["note"]) for r in rows if r["note"]})
     if notes:
         lines.append("")
@@ -129,29 +182,52 @@ def markdown(rows: list[dict], trials: int, seed: int) -> str:
     return "\n".join(lines) + "\n"
 
 
+def compared_rows(
+    curvature: str, laws: tuple[str, ...] = LAWS_COMPARED
+) -> list[tuple[str, str, str]]:
+    """(row name, law, curvature source) of each row of an experiment: the ``laws``, the
+    null-space law once per curvature source asked for."""
+    rows = []
+    for law in laws:
+        if law != "null_space":
+            rows.append((law, law, "oracle"))
+            continue
+        for source in ("oracle", "estimated"):
+            if curvature in (source, "both"):
+                rows.append((CURVATURE_ROWS[source], law, source))
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.trials > SEED_STRIDE:  # before anything is created
+        parser.error(f"argument --trials: at most {SEED_STRIDE} trials per run")
     rows = []
     try:
         for name, (obj, contacts) in EXPERIMENTS.items():
-            for law in LAWS_COMPARED:
+            for row_name, law, curvature in compared_rows(args.curvature, args.laws):
                 config = TrialConfig(
                     object=obj,
                     contacts=contacts,
                     law=law,
+                    curvature=curvature,
                     max_ticks=args.max_ticks,
                     avoidance=not args.no_avoidance,
                 )
-                label = name if law == DEFAULT_LAW else f"{name}_{law}"
+                label = name if law == DEFAULT_LAW else f"{name}_{row_name}"
                 summary = run_batch(
                     Experiment(label, config, args.trials, args.seed),
-                    args.out / name / law,
+                    args.out / name / row_name,
                     workers=args.workers,
                     resume=args.resume,
                     quiet=args.quiet,
                 )
-                rows.append(row(name, law, summary))
+                rows.append(row(name, row_name, summary))
+                if curvature == "estimated" and law == "null_space":
+                    error = curvature_error(args.out / name / row_name / RECORDS)
+                    rows[-1]["curvature_error_median"] = error["median"]
+                    rows[-1]["curvature_error_ticks"] = error["ticks"]
         table = markdown(rows, args.trials, args.seed)
         (args.out / "compare.md").write_text(table)
         (args.out / "compare.json").write_text(json.dumps(rows, indent=1) + "\n")

@@ -1,14 +1,18 @@
 """What the controller remembers of each fingertip contact between ticks.
 
 The last sensed contact point and normal (so that a contact lost for a few ticks can still be
-tracked along its last normal), ticks since each finger last sensed contact, and an estimate of
-the object's curvature from successive sensed contacts.
+tracked along its last normal), ticks since each finger last sensed contact, and two estimates
+of the object's curvature from the sensed contacts: the normal curvature along the commanded
+motion (``curvature_along``, the ``1 + Rκ`` factor of contact tracking), and each contact's full
+shape operator (``shape_operators``, :func:`controllers.shape_estimate.estimate_shape_operator`
+over a window of the last ``SHAPE_WINDOW`` samples: eq. 7's ``K`` from touch).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from controllers.shape_estimate import bounded, fit_shape_operator, unit_curvature
 from graspsim.contact_sensing import SensedContacts
 
 #: Curvature estimate: the motion (m, RMS over the memory) below which a direction counts as
@@ -16,6 +20,12 @@ from graspsim.contact_sensing import SensedContacts
 CURVATURE_MIN_STEP = 3e-4
 CURVATURE_MAX = 100.0
 CURVATURE_FORGETTING = 0.95
+#: Shape-operator estimate: a contact's window holds its last SHAPE_WINDOW samples, one per
+#: SHAPE_SPACING (m) of sensed motion, each the mean of the ticks' readings since the previous
+#: one (a contact slides at 0.05-0.5 mm per tick, so a window of ticks would span too little
+#: motion for the normals' noise; averaging the readings of a bin lowers that noise).
+SHAPE_WINDOW = 12
+SHAPE_SPACING = 1e-3
 
 
 class ContactMemory:
@@ -30,6 +40,16 @@ class ContactMemory:
         self.age = np.full(fingers, lost_ticks + 1)
         self._step_moments = np.zeros((fingers, 3, 3))  # Σ w Δr Δrᵀ
         self._turn_moments = np.zeros((fingers, 3, 3))  # Σ w Δn Δrᵀ
+        self._lost_ticks = lost_ticks
+        # The shape estimate's windows (a ring per finger, ``_filled`` samples, newest at
+        # ``_head - 1``) and each finger's last estimate (None before the first).
+        self._window_positions = np.zeros((fingers, SHAPE_WINDOW, 3))
+        self._window_normals = np.zeros((fingers, SHAPE_WINDOW, 3))
+        self._filled = np.zeros(fingers, dtype=int)
+        self._head = np.zeros(fingers, dtype=int)
+        self._shapes: list[np.ndarray | None] = [None] * fingers
+        self._bin_sums = np.zeros((fingers, 2, 3))  # Σ r, Σ n of the readings since the last
+        self._bin_counts = np.zeros(fingers, dtype=int)
 
     def update(self, sensed: SensedContacts) -> None:
         active = sensed.active
@@ -46,6 +66,34 @@ class ContactMemory:
         self.positions[active] = sensed.positions[active]
         self.normals[active] = sensed.normals[active]
         self.age = np.where(active, 0, self.age + 1)
+        # The windows: a finger no longer tracked starts a new one when it touches again.
+        lost = self.age > self._lost_ticks
+        self._filled[lost] = 0
+        self._bin_counts[lost] = 0
+        for i in np.flatnonzero(active):
+            self._bin(i, sensed.positions[i], sensed.normals[i])
+
+    def _bin(self, i: int, position: np.ndarray, normal: np.ndarray) -> None:
+        """Add a reading of finger ``i`` to its current bin; close the bin into the window (its
+        mean point and normal) once the finger has moved SHAPE_SPACING from the last sample."""
+        sums = self._bin_sums[i]
+        if self._bin_counts[i] == 0:
+            sums[:] = 0.0
+        sums[0] += position
+        sums[1] += normal
+        self._bin_counts[i] += 1
+        last = (self._head[i] - 1) % SHAPE_WINDOW
+        if self._filled[i] and (
+            np.linalg.norm(position - self._window_positions[i, last]) < SHAPE_SPACING
+        ):
+            return
+        head = self._head[i]
+        self._window_positions[i, head] = sums[0] / self._bin_counts[i]
+        mean_normal = sums[1] / self._bin_counts[i]
+        self._window_normals[i, head] = mean_normal / np.linalg.norm(mean_normal)
+        self._head[i] = (head + 1) % SHAPE_WINDOW
+        self._filled[i] = min(self._filled[i] + 1, SHAPE_WINDOW)
+        self._bin_counts[i] = 0
 
     def curvature_along(self, fingers: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Normal curvature κ = d̂ᵀ S d̂ ≥ 0 of the object along each direction (1/m); 0 where
@@ -56,3 +104,26 @@ class ContactMemory:
         # For a step along d, Δn·d = κ |Δr|: the ratio of the two moments along d.
         kappa = np.where(spanned > CURVATURE_MIN_STEP**2, turned / np.maximum(spanned, 1e-18), 0)
         return np.clip(kappa, 0.0, CURVATURE_MAX)
+
+    def shape_operators(self, unit: float) -> np.ndarray:
+        """``(fingers, 3, 3)`` estimated world shape operators (dn = S dr) at the remembered
+        contacts: each finger's window of sensed samples fitted towards its previous estimate
+        (:func:`controllers.shape_estimate.estimate_shape_operator`, whose fallback this is),
+        or towards the unit curvature ``unit`` (1/m; the trial passes 1/L, eq. 3's unit
+        curvature in units of the grasp size) before the first estimate."""
+        operators = np.zeros((len(self.age), 3, 3))
+        for i, filled in enumerate(self._filled):
+            normal = self.normals[i]
+            if not filled:
+                operators[i] = unit_curvature(normal, unit) if np.any(normal) else 0.0
+                continue
+            order = (self._head[i] - filled + np.arange(filled)) % SHAPE_WINDOW
+            prior = self._shapes[i]
+            if prior is None:
+                prior = unit_curvature(normal, unit)
+            fit = fit_shape_operator(
+                self._window_positions[i, order], self._window_normals[i, order], prior
+            )
+            self._shapes[i] = fit
+            operators[i] = bounded(fit, CURVATURE_MAX)
+        return operators

@@ -29,6 +29,8 @@ from graspsim.model_files import is_variant, object_spec
 from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
 from graspsim.scene import physics_timestep
 
+#: Sources of the shape operators for a law that needs curvature (``TrialConfig.curvature``).
+CURVATURE_SOURCES = ("oracle", "estimated")
 #: Slowest control rate accepted (Hz).
 MIN_CONTROL_HZ = 1.0
 
@@ -57,6 +59,10 @@ class TrialConfig:
     contacts: int = 2
     law: str = "approx_null_space"
     law_params: dict = field(default_factory=dict)
+    #: Where a law that needs curvature (eq. 7, ``LawSpec.needs_curvature``) gets its shape
+    #: operators: "oracle" (the object's analytic ones, graspsim/oracle_curvature.py) or
+    #: "estimated" (from the sensed contacts, controllers/shape_estimate.py).
+    curvature: str = "oracle"
     control_hz: float = 50.0
     max_ticks: int = 3000
     force_setpoint: float = 1.0
@@ -109,6 +115,10 @@ class TrialConfig:
             raise ValueError(f"contacts must be 2 or 3, got {self.contacts!r}")
         if self.law not in LAWS:
             raise ValueError(f"unknown law {self.law!r} (known: {', '.join(sorted(LAWS))})")
+        if self.curvature not in CURVATURE_SOURCES:
+            raise ValueError(
+                f"curvature must be one of {', '.join(CURVATURE_SOURCES)}, got {self.curvature!r}"
+            )
         for name in ("control_hz", "force_setpoint", "speed_gain", "speed_cap"):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:

@@ -13,9 +13,22 @@ from graspsim.trial.config import TrialConfig
 from graspsim.trial.outcome import Outcome
 
 
+def curvature_source(config: TrialConfig) -> str | None:
+    """The record's ``curvature``: where the law's shape operators came from ("oracle" or
+    "estimated", ``TrialConfig.curvature``), None for a law that needs none."""
+    return config.curvature if LAW_SPECS[config.law].needs_curvature else None
+
+
+def oracle_curvature(config: TrialConfig) -> bool:
+    """The record's ``oracle_curvature``: the law was handed the object's analytic curvature."""
+    return curvature_source(config) == "oracle"
+
+
 @dataclass
 class TrialRecord:
-    """What a trial produced. ``to_json`` gives the experiments' record schema."""
+    """What a trial produced. ``to_json`` gives the experiments' record schema. ``curvature``
+    says where a law that needs curvature (eq. 7) got it: "oracle" or "estimated" (None for the
+    other laws); ``oracle_curvature`` is true for "oracle"."""
 
     seed: int
     object: str
@@ -38,6 +51,7 @@ class TrialRecord:
     epsilon: float | None = None
     lift: dict | None = None
     oracle_curvature: bool = False
+    curvature: str | None = None
     history: dict[str, list[float]] = field(default_factory=dict)
     trace: list[dict] = field(default_factory=list, repr=False)
 
@@ -63,7 +77,8 @@ class TrialRecord:
             wall_s=wall_s,
             reason=reason,
             avoidance=config.avoidance,
-            oracle_curvature=LAW_SPECS[config.law].needs_curvature,
+            oracle_curvature=oracle_curvature(config),
+            curvature=curvature_source(config),
         )
 
     def to_json(self, with_history: bool = True) -> dict:

@@ -55,6 +55,24 @@ FREE_MEMBER_GAIN = 2.0
 ADMITTANCE_WEIGHT = 10.0
 
 
+def grip_speeds(pressing: np.ndarray, squeeze: np.ndarray, gain: float, cap: float) -> np.ndarray:
+    """Normal speeds of a grip: the admittance ``k_a (N − N*)`` applied to the grasp's TOTAL
+    pressing force, distributed over the fingers in proportion to their share ``N*_i`` of the
+    squeeze, ``v_n,i = k_a N*_i (Σ N / Σ N* − 1)`` (clipped to ``±cap``).
+
+    Per-finger regulation (:func:`admittance_speed`) has no equilibrium when the setpoints do
+    not balance (e.g. F1 and F2 at 6 N each against F3 at 6 N), and even with balanced setpoints
+    a small sensing bias leaves one: the fingers then push the object through the hand at up to
+    ``cap``. The balanced pattern (``Σ N*_i n_i ≈ 0`` at a converged grasp, eqs. 1-2) is the
+    internal squeeze, orthogonal to the normal speeds a rigid motion of the object produces, so
+    the grip changes the grasp force without moving the object relative to the palm; how the
+    total splits between the fingers is left to statics.
+    """
+    total = float(np.sum(squeeze))
+    ratio = float(np.sum(pressing)) / total if total > 0 else 1.0
+    return np.clip(gain * squeeze * (ratio - 1.0), -cap, cap)
+
+
 @lru_cache(maxsize=4)
 def scene_for(object_name: str) -> Scene:
     """The compiled scene of an object, shared by the trials of a process (each trial resets
@@ -141,17 +159,17 @@ class TrialRobot:
         self,
         sensed: SensedContacts,
         tangential: np.ndarray,
-        setpoint: float | None = None,
+        squeeze: np.ndarray | None = None,
         carry: np.ndarray | None = None,
     ) -> None:
         """Hybrid force-position step: assemble this tick's tasks, solve the QP over the actuated
         joints' velocities with the limits, integrate into the servo targets.
 
-        ``setpoint`` overrides the normal force setpoint (the lift test's squeeze); ``carry`` is a
-        world velocity added to every tracked contact (the lift itself).
+        ``squeeze`` (per finger, N) replaces the per-finger normal force regulation by a grip
+        (:func:`grip_speeds`, the lift test); ``carry`` is a world velocity added to every
+        tracked contact (the lift itself).
         """
         cfg = self.config
-        setpoint = cfg.force_setpoint if setpoint is None else setpoint
         self.configuration.update(self.q_target)
         # A finger that lost contact keeps its last sensed contact for memory_ticks and is pushed
         # back along that normal (the admittance with N = 0); after that it closes by joint.
@@ -161,7 +179,14 @@ class TrialRobot:
         frames = [self.tip_frames[i] for i in tracked]
         normals = memory.normals[tracked]
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
-        speeds = admittance_speed(pressing, setpoint, cfg.admittance_gain, cfg.normal_speed_cap)
+        if squeeze is None:
+            speeds = admittance_speed(
+                pressing, cfg.force_setpoint, cfg.admittance_gain, cfg.normal_speed_cap
+            )
+        else:
+            speeds = grip_speeds(
+                pressing, squeeze[tracked], cfg.admittance_gain, cfg.normal_speed_cap
+            )
         velocities = tangential[tracked]
         if carry is not None:
             velocities = velocities + carry

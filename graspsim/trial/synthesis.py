@@ -55,8 +55,9 @@ def synthesize(
     observers: Sequence[TrialObserver] = (),
 ) -> SynthesisResult:
     """Run the law of ``spec`` with ``law_params`` until an outcome. A law that needs curvature
-    (eq. 7) gets the object's analytic shape operators (oracle curvature, labelled in the
-    record)."""
+    (eq. 7) gets, by ``TrialConfig.curvature``, the object's analytic shape operators at the
+    sensed contacts ("oracle") or those the contact memory estimates from the sensed normals and
+    motion ("estimated", controllers/shape_estimate.py); the record says which."""
     cfg = robot.config
     result = SynthesisResult(Outcome.TIMEOUT, cfg.max_ticks, float("nan"))
     sensed = robot.sensor.read(robot.data)
@@ -67,6 +68,10 @@ def synthesize(
     pos0 = start.virtual.positions
     size = max(float(np.max(np.linalg.norm(pos0[:, None] - pos0[None], axis=-1))), 1e-3)
     result.size = size
+    # Estimated curvature: the memory's fit, towards eq. 3's unit curvature 1/L at first.
+    estimated = 1.0 / size if cfg.curvature == "estimated" else None
+    if estimated is not None and spec.needs_curvature:
+        result.history["curvature_error"] = []
     converged_for = lost_for = at_limit_for = blocked_for = 0
     blocked_from = np.inf
     clock = time.perf_counter
@@ -76,11 +81,15 @@ def synthesize(
         started = clock()
         # Sense: the fingertip cells, grouped into the (virtual) fingers the law acts on.
         sensed = robot.sensor.read(robot.data)
-        operators = (
-            oracle_shape_operators(robot.scene, sensed.positions, sensed.normals)
-            if spec.needs_curvature
-            else None
-        )
+        operators = None
+        if spec.needs_curvature:
+            operators = oracle_shape_operators(robot.scene, sensed.positions, sensed.normals)
+            if estimated is not None:
+                analytic = operators  # for the record only (curvature_error)
+                operators = robot.contact_memory.shape_operators(estimated)
+                result.history["curvature_error"].append(
+                    curvature_error(operators, analytic, sensed.active)
+                )
         grasp = grasp_contacts(
             sensed.positions, sensed.normals, sensed.active, cfg.contacts, size, operators
         )
@@ -162,6 +171,23 @@ def synthesize(
             result.outcome, result.ticks, result.reason = outcome, tick, reason
             return result
     return result
+
+
+#: The curvature error counts contacts whose analytic operator has a norm of at least this
+#: (1/m): a relative error means nothing on a flat face.
+CURVED = 2.0
+
+
+def curvature_error(estimated: np.ndarray, analytic: np.ndarray, active: np.ndarray) -> float:
+    """Median over the active, curved (|S| >= ``CURVED``) contacts of the relative error
+    ``|Ŝ − S|_F / |S|_F`` of the estimated shape operators against the analytic ones at the
+    sensed contacts (ground truth through the object model, for the record); NaN if none."""
+    norms = np.linalg.norm(analytic, axis=(1, 2))
+    use = active & (norms >= CURVED)
+    if not use.any():
+        return float("nan")
+    errors = np.linalg.norm(estimated[use] - analytic[use], axis=(1, 2)) / norms[use]
+    return float(np.median(errors))
 
 
 def _record(
