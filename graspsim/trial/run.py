@@ -31,7 +31,7 @@ from graspsim.trial.closing import prepare
 from graspsim.trial.config import TrialConfig
 from graspsim.trial.lift import lift_test
 from graspsim.trial.outcome import Outcome
-from graspsim.trial.record import TrialObserver, TrialRecord
+from graspsim.trial.record import TrialObserver, TrialRecord, curvature_source, oracle_curvature
 from graspsim.trial.robot import TrialRobot
 from graspsim.trial.synthesis import SynthesisResult, synthesize
 from graspsim.validation import grasp_epsilon
@@ -132,7 +132,8 @@ def _run(
         reason=synthesis.reason,
         epsilon=epsilon,
         lift=lift,
-        oracle_curvature=spec.needs_curvature,
+        oracle_curvature=oracle_curvature(config),
+        curvature=curvature_source(config),
         history=history,
         trace=synthesis.trace,
     )
