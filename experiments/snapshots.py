@@ -35,6 +35,8 @@ from PIL import Image, ImageDraw, ImageFont, PngImagePlugin
 from experiments.cli import OneLineParser, output_path, positive_int
 from experiments.records import write_atomically
 from graspsim.render import SnapshotObserver, VideoObserver
+from graspsim.trial import TrialConfig, scene_for
+from graspsim.trial.run import robot_config
 
 #: The run folder's subfolder of per-trial pictures, and the contact sheet beside the figures.
 SNAPSHOTS = "snapshots"
@@ -119,34 +121,40 @@ def snapshot_path(folder: Path, seed: int, phase: str) -> Path:
     return Path(folder) / f"seed_{seed}_{phase}.png"
 
 
-def write_trial_snapshots(observer: SnapshotObserver, record: dict, folder: Path) -> list[Path]:
+def write_trial_snapshots(
+    observer: SnapshotObserver, record: dict, folder: Path, config: TrialConfig
+) -> list[Path]:
     """Render the start and final grasp the ``observer`` kept of the trial of ``record`` (its
-    JSON record) into ``folder`` (created if needed) as captioned PNGs; returns the files.
+    JSON record) run with ``config`` into ``folder`` (created if needed) as captioned PNGs;
+    returns the files.
 
     A trial that stopped before control gets its end state as its final picture (the state
-    of its process's scene, :func:`graspsim.trial.scene_for`) and no start picture."""
-    from graspsim.trial import scene_for
-
+    its process's scene of ``config`` was left in, :func:`graspsim.trial.scene_for`) and no
+    start picture."""
     if observer.final is None:
-        scene = scene_for(record["object"])
+        scene = scene_for(robot_config(config).object)
         observer.capture_end(scene.model, scene.data)
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     info = _trial_info(record)
     written = []
     for phase, state, render in (
         ("start", observer.start, observer.start_frame),
         ("final", observer.final, observer.final_frame),
     ):
-        if state is None:
-            continue
-        frame = render()
-        image = captioned(frame, _caption(info, phase, state.tick))
-        meta = {**info, "phase": phase, "tick": state.tick, "frame_height": frame.shape[0]}
-        path = snapshot_path(folder, int(record["seed"]), phase)
-        write_atomically(path, _png(image, meta))
-        written.append(path)
+        if state is not None:
+            path = snapshot_path(folder, int(record["seed"]), phase)
+            written.append(write_snapshot(path, render(), info, phase, state.tick))
     return written
+
+
+def write_snapshot(path: Path, frame: np.ndarray, info: dict, phase: str, tick: int) -> Path:
+    """One picture of a trial: ``frame`` with its caption strip, ``info`` (the trial's
+    :data:`INFO_FIELDS`), ``phase`` ("start" or "final") and ``tick`` (-1: no control phase)
+    in its text chunk. The folder is created if needed."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    image = captioned(frame, _caption(info, phase, tick))
+    meta = {**info, "phase": phase, "tick": tick, "frame_height": int(frame.shape[0])}
+    write_atomically(path, _png(image, meta))
+    return Path(path)
 
 
 def read_info(path: Path) -> dict:
