@@ -14,14 +14,14 @@ in the tangent basis ``T`` of the newest normal, with displacements from the win
 (``x_j = Tᵀ(r_j − r̄)``, ``y_j = Tᵀ(n_j − n̄)``; centring on the mean, rather than differencing
 successive samples, averages the sensing noise of the reference point):
 
-    K̂ = argmin_{K = Kᵀ}  Σ_j |y_j − K x_j|²  +  W λ |K − K₀|²_F,        λ = MIN_SPREAD²,
+    K̂ = argmin_{K = Kᵀ}  Σ_j |y_j − K x_j|²  +  W λ |K − K₀|²_F,        λ = RIDGE_SPREAD²,
 
 linear least squares in the three entries ``(a, b, c)`` of ``K = [[a, b], [b, c]]`` (each
 sample gives two equations: ``y_u = a x_u + b x_v``, ``y_v = b x_u + c x_v``), solved through its
 3×3 normal equations. The ridge term pulls towards the prior ``K₀`` (below) with the weight of
-a window whose RMS displacement is ``MIN_SPREAD`` in every direction: along a direction the
-window explored well (RMS ≫ ``MIN_SPREAD``) the data decide; along one it did not explore (the
-contact slid in a straight line) the prior keeps that direction's curvature. The eigenvalues
+a window whose RMS displacement is ``RIDGE_SPREAD`` in every direction: along a direction the
+window explored well (RMS ≫ ``RIDGE_SPREAD``) the data decide; along one it did not explore
+(the contact slid in a straight line) the prior keeps that direction's curvature. The eigenvalues
 are then clipped to ``[0, max_curvature]`` (a convex object: ``K`` is positive semi-definite,
 Section IV-A) and ``Ŝ = T K̂ Tᵀ``.
 
@@ -44,10 +44,15 @@ from controllers.frames import tangent_basis
 
 #: Fewest samples in a window before it is used.
 MIN_SAMPLES = 5
-#: RMS displacement (m) a direction needs to count as explored; also the ridge scale
-#: (λ = MIN_SPREAD²). 1.5 mm: a sensed normal's tick-to-tick noise (≈ 0.3°, 5 mrad) is then
-#: ≈ 3 1/m of curvature on one sample, less over a window.
+#: RMS displacement (m) the window's most explored direction needs before it is fitted at all.
+#: 1.5 mm: a sensed normal's tick-to-tick noise (≈ 0.3°, 5 mrad) is then ≈ 3 1/m of curvature
+#: on one sample, less over a window.
 MIN_SPREAD = 1.5e-3
+#: The ridge's scale (m, λ = RIDGE_SPREAD²): a direction explored with an RMS displacement of
+#: RIDGE_SPREAD weighs as much as the prior. 0.5 mm: the fit is shrunk towards the prior by
+#: 10 % along a direction explored at MIN_SPREAD, by 3 % at 2.8 mm, and a direction explored
+#: less than 0.2 mm keeps more than 85 % of the prior.
+RIDGE_SPREAD = 5e-4
 
 
 def unit_curvature(normal: Array, curvature: float) -> Array:
@@ -63,6 +68,7 @@ def estimate_shape_operator(
     *,
     min_samples: int = MIN_SAMPLES,
     min_spread: float = MIN_SPREAD,
+    ridge_spread: float = RIDGE_SPREAD,
     max_curvature: float = np.inf,
 ) -> Array:
     """The ridge least-squares shape operator ``Ŝ`` (3, 3) of one contact from a window of its
@@ -74,7 +80,12 @@ def estimate_shape_operator(
     below ``min_spread`` along the most explored direction, returns the prior (projected).
     """
     fit = fit_shape_operator(
-        positions, normals, prior, min_samples=min_samples, min_spread=min_spread
+        positions,
+        normals,
+        prior,
+        min_samples=min_samples,
+        min_spread=min_spread,
+        ridge_spread=ridge_spread,
     )
     return bounded(fit, max_curvature)
 
@@ -86,6 +97,7 @@ def fit_shape_operator(
     *,
     min_samples: int = MIN_SAMPLES,
     min_spread: float = MIN_SPREAD,
+    ridge_spread: float = RIDGE_SPREAD,
 ) -> Array:
     """The ridge least-squares fit of :func:`estimate_shape_operator` before its eigenvalues
     are clipped (symmetric, on the newest tangent plane): the state to carry as the next
@@ -101,7 +113,7 @@ def fit_shape_operator(
         y = (n - n.mean(axis=0)) @ basis.T
         scatter = x.T @ x
         if np.linalg.eigvalsh(scatter)[-1] >= count * min_spread**2:
-            k0 = _ridge_fit(x, y, scatter, k0, count * min_spread**2)
+            k0 = _ridge_fit(x, y, scatter, k0, count * ridge_spread**2)
     return basis.T @ k0 @ basis
 
 
