@@ -121,6 +121,27 @@ def snapshot_path(folder: Path, seed: int, phase: str) -> Path:
     return Path(folder) / f"seed_{seed}_{phase}.png"
 
 
+def snapshot_observers(folder: Path | str | None) -> list[SnapshotObserver]:
+    """The observers a trial runs with to be pictured: ``[SnapshotObserver()]`` when pictures
+    go to ``folder``, none when ``folder`` is None (for ``run_trial(config, seed, observers)``,
+    then :func:`save_snapshots`)."""
+    return [] if folder is None else [SnapshotObserver()]
+
+
+def save_snapshots(
+    observers: list[SnapshotObserver], result: dict, folder: Path | str | None, config: TrialConfig
+) -> None:
+    """Write the pictures of the trial whose JSON record is ``result`` into ``folder`` (nothing
+    without observers or folder). A failure (no offscreen GL, a full disk) does not stop a
+    batch: it is noted in ``result["snapshot_error"]``, like a trace's ``trace_error``."""
+    if folder is None or not observers:
+        return
+    try:
+        write_trial_snapshots(observers[0], result, Path(folder), config)
+    except Exception as error:
+        result["snapshot_error"] = f"{type(error).__name__}: {error}"
+
+
 def write_trial_snapshots(
     observer: SnapshotObserver, record: dict, folder: Path, config: TrialConfig
 ) -> list[Path]:
@@ -410,10 +431,14 @@ def _chain(first: np.ndarray, rest) -> Iterable[np.ndarray]:
 
 def write_trial_video(
     observer: VideoObserver, record: dict, path: Path, control_hz: float, fps: float = FPS
-) -> Path:
+) -> Path | None:
     """The frames the ``observer`` kept of the trial of ``record``, each labelled with the seed,
-    tick and trial time, written by :func:`write_video`; returns the file written."""
+    tick and trial time, written by :func:`write_video`; returns the file written
+    (:func:`video_path` of ``path``), or None when the trial stopped before control (no
+    frames, nothing written)."""
     states = observer.kept()
+    if not states:
+        return None
     seed, outcome = record.get("seed"), record.get("outcome")
 
     def labelled():

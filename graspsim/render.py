@@ -13,19 +13,23 @@ MuJoCo's EGL context, falling back to OSMesa (software) if EGL cannot make a con
 works, :class:`RenderError` says so in one line. A ``MUJOCO_GL`` set by the user is respected
 as it is (``glfw`` needs a display).
 
-**What is drawn.** The frames are rendered from the robot's own state (the joint positions the
-trial reached) with the fingertip cells' sensed contacts on top: an arrow per finger in contact,
-from the sensed contact point along the sensed outward normal of the object. Nothing of
-MuJoCo's contact list (ground truth) is drawn.
+**What is drawn.** The scene as simulated after a control tick (robot and object where MuJoCo
+has them: a picture of the world, not something the robot uses), and on top only what the
+fingertip cells sensed: an arrow per finger in contact, from the sensed contact point along the
+sensed outward normal of the object (:data:`ARROW_RGBA`, magenta). Nothing of MuJoCo's contact
+list (ground truth) is drawn.
 
-**Camera.** A free camera (``mujoco.MjvCamera``) aimed at the object, from one of the named
-:data:`VIEWS` (the models define no close-up camera): ``grasp`` (default) looks at the object
-from the front, slightly above, the robot behind it; ``side`` from the robot's left; ``top``
-from above. The same view for every trial, so that pictures of different trials compare.
+**Camera.** A free camera (``mujoco.MjvCamera``; the models define no close-up camera) aimed
+between the object and the fingertips, from one of the named :data:`VIEWS`. The default,
+``across``, looks square to the line between the virtual fingers, from the side away from the
+robot: the fingertips are left and right of the object and the tilt of the contact line
+against the object's vertical axis (the paper's orientation) shows undistorted. The
+observers fix its azimuth at control's start, so a trial's frames share one view. ``front``,
+``side`` and ``top`` are fixed world views.
 
-**Cost** (measured on the 2-core machine of the README, Mesa llvmpipe through EGL): the first
-renderer of a process about 0.6 s (context and model upload), then about 10-20 ms per 640×480
-frame; a trial's two snapshots add about 0.05 s once the renderer exists.
+**Cost** (Mesa llvmpipe through EGL on the 2-core machine, CPU time, which holds under load):
+the first renderer of a process about 0.3 s CPU (0.6-0.9 s wall: context, model upload), then
+about 80 ms per 640×480 frame with shadows (35 ms without) and 70 ms per 480×360 frame.
 """
 
 from __future__ import annotations
@@ -319,13 +323,16 @@ def render(
     width: int = WIDTH,
     height: int = HEIGHT,
     azimuth: float | None = None,
+    shadows: bool = True,
 ) -> np.ndarray:
     """The scene in ``data`` (its kinematics as computed, e.g. by ``mj_forward``) seen from the
     named ``view`` (``azimuth`` overriding its azimuth), with ``normals`` drawn as arrows: an
-    ``(height, width, 3)`` uint8 RGB array. ``data`` is only read."""
+    ``(height, width, 3)`` uint8 RGB array. ``data`` is only read. Without ``shadows`` a frame
+    costs less than half (software GL)."""
     camera = free_camera(model, data, view, azimuth)
     renderer = renderer_for(model, width, height)
     renderer.update_scene(data, camera=camera)
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
     if normals is not None:
         add_arrows(renderer.scene, normals)
     return renderer.render()
@@ -350,9 +357,9 @@ class _FrameObserver(TrialObserver):
     states its subclasses keep on a scratch ``MjData`` (never the trial's). The camera's
     azimuth is fixed at control's start, so all frames of a trial share one view."""
 
-    def __init__(self, view: str, width: int, height: int) -> None:
+    def __init__(self, view: str, width: int, height: int, shadows: bool) -> None:
         _view(view)
-        self.view, self.width, self.height = view, width, height
+        self.view, self.width, self.height, self.shadows = view, width, height, shadows
         self.model: mujoco.MjModel | None = None
         self.azimuth: float | None = None
         self._live: mujoco.MjData | None = None
@@ -390,7 +397,14 @@ class _FrameObserver(TrialObserver):
         scratch.time = state.time
         mujoco.mj_forward(model, scratch)
         return render(
-            model, scratch, state.normals, self.view, self.width, self.height, self.azimuth
+            model,
+            scratch,
+            state.normals,
+            self.view,
+            self.width,
+            self.height,
+            self.azimuth,
+            self.shadows,
         )
 
 
@@ -404,8 +418,14 @@ class SnapshotObserver(_FrameObserver):
     state it ended in as its final frame (no arrows), and there is no start frame.
     """
 
-    def __init__(self, view: str = DEFAULT_VIEW, width: int = WIDTH, height: int = HEIGHT) -> None:
-        super().__init__(view, width, height)
+    def __init__(
+        self,
+        view: str = DEFAULT_VIEW,
+        width: int = WIDTH,
+        height: int = HEIGHT,
+        shadows: bool = True,
+    ) -> None:
+        super().__init__(view, width, height, shadows)
         self.start: FrameState | None = None
         self.final: FrameState | None = None
 
@@ -446,11 +466,16 @@ class VideoObserver(_FrameObserver):
     """
 
     def __init__(
-        self, every: int = 5, view: str = DEFAULT_VIEW, width: int = 480, height: int = 360
+        self,
+        every: int = 5,
+        view: str = DEFAULT_VIEW,
+        width: int = 480,
+        height: int = 360,
+        shadows: bool = True,
     ) -> None:
         if every < 1:
             raise RenderError(f"every must be >= 1, got {every}")
-        super().__init__(view, width, height)
+        super().__init__(view, width, height, shadows)
         self.every = every
         self.states: list[FrameState] = []
         self._last: FrameState | None = None
