@@ -83,6 +83,8 @@ VIEWS: dict[str, View] = {
 }
 #: The view of the pictures of a trial.
 DEFAULT_VIEW = "across"
+#: The camera stays at least this many object heights away (the bottles are taller).
+HEIGHTS_AWAY = 2.2
 
 
 @dataclass(frozen=True)
@@ -244,6 +246,18 @@ def object_body(model: mujoco.MjModel) -> int:
     return int(model.jnt_bodyid[free[0]]) if len(free) else 0
 
 
+def object_box(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, float]:
+    """The centre of the object's world bounding box (from its geoms' boxes) and its height."""
+    geoms = np.flatnonzero(model.geom_bodyid == object_body(model))
+    if len(geoms) == 0:
+        return data.xipos[object_body(model)].copy(), 0.0
+    rotations = data.geom_xmat[geoms].reshape(-1, 3, 3)
+    centres = data.geom_xpos[geoms] + np.einsum("gij,gj->gi", rotations, model.geom_aabb[geoms, :3])
+    halves = np.einsum("gij,gj->gi", np.abs(rotations), model.geom_aabb[geoms, 3:])
+    low, high = (centres - halves).min(axis=0), (centres + halves).max(axis=0)
+    return 0.5 * (low + high), float(high[2] - low[2])
+
+
 def _tip_positions(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """``(3, 3)`` world positions of the fingertip pad centres (the robot's own kinematics)."""
     return np.array([data.site_xpos[model.site(f"{f}_tip_site").id] for f in FINGERS])
@@ -271,17 +285,19 @@ def free_camera(
     view: str = DEFAULT_VIEW,
     azimuth: float | None = None,
 ) -> mujoco.MjvCamera:
-    """A free camera of the named :data:`VIEWS` aimed between the object and the fingertips
-    in ``data``; ``azimuth`` (degrees) overrides the view's (the observers keep the one of
-    control's start for a whole trial)."""
+    """A free camera of the named :data:`VIEWS` aimed midway between the centre of the
+    object's bounding box and the fingertips in ``data``, at the view's distance or more for a
+    tall object (:data:`HEIGHTS_AWAY` times its height); ``azimuth`` (degrees) overrides the
+    view's (the observers keep the one of control's start for a whole trial)."""
     spec = _view(view)
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-    grasp = _tip_positions(model, data).mean(axis=0)
-    camera.lookat[:] = 0.5 * (data.xipos[object_body(model)] + grasp)
+    centre, height = object_box(model, data)
+    camera.lookat[:] = 0.5 * (centre + _tip_positions(model, data).mean(axis=0))
     if azimuth is None:
         azimuth = across_azimuth(model, data) if spec.azimuth is None else spec.azimuth
-    camera.azimuth, camera.elevation, camera.distance = azimuth, spec.elevation, spec.distance
+    camera.azimuth, camera.elevation = azimuth, spec.elevation
+    camera.distance = max(spec.distance, HEIGHTS_AWAY * height)
     return camera
 
 
