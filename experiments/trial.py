@@ -11,10 +11,12 @@ with ``--rerun`` (open it with ``rerun trace.rrd``). Every TrialConfig field can
 
 ``--from OUT`` re-runs a trial of a finished batch: the configuration is OUT/run.json's (no
 configuration flag may be given with it), the seed must be one of OUT/trials.jsonl, and the new
-record is compared with the stored one, every field but ``wall_s`` (and the batch's ``trace`` /
-``trace_error`` notes). A match is said on stdout. A mismatch (the code changed since the run,
-or the run's worker crashed) is one ``error:`` line on stderr naming the fields that differ and
-exit code 1; the files asked for are still written, since they show what the code does now.
+record is compared with the stored one, every field both hold but ``wall_s`` (and the batch's
+``trace`` / ``trace_error`` notes); a field only one holds (the record schema changed since the
+run) is named in a note, not compared. A match is said on stdout. A mismatch (the code changed
+since the run, or the run's worker crashed) is one ``error:`` line on stderr naming the fields
+that differ and exit code 1; the files asked for are still written, since they show what the
+code does now.
 
 Bad input is one error line and exit code 2, before anything is written; Ctrl-C is one line and
 exit code 130, and leaves no file behind (each file is written to a temporary name beside it and
@@ -220,9 +222,16 @@ def _from_run(parser: OneLineParser, args) -> tuple[TrialConfig, dict, list[str]
 
 
 def differences(new: dict, stored: dict) -> list[str]:
-    """The record fields (but :data:`NOT_COMPARED`) in which two JSON records differ."""
-    keys = (set(new) | set(stored)) - set(NOT_COMPARED)
-    return sorted(key for key in keys if new.get(key, KeyError) != stored.get(key, KeyError))
+    """The record fields (but :data:`NOT_COMPARED`) that both JSON records hold and in which
+    they differ."""
+    keys = (set(new) & set(stored)) - set(NOT_COMPARED)
+    return sorted(key for key in keys if new[key] != stored[key])
+
+
+def unmatched(new: dict, stored: dict) -> list[str]:
+    """The record fields (but :data:`NOT_COMPARED`) only one of the records holds (a field the
+    code added or dropped since the run): they cannot be compared."""
+    return sorted((set(new) ^ set(stored)) - set(NOT_COMPARED))
 
 
 def _json_record(record: TrialRecord) -> dict:
@@ -268,19 +277,26 @@ def main(argv: list[str] | None = None) -> int:
         for temporary in temporaries:
             temporary.unlink(missing_ok=True)
         parser.error(f"cannot write {error.filename or 'the output'}: {error.strerror or error}")
-    lines = [_report(record), *written]
+    lines = [_report(record)]
+    if settings := _settings(config):
+        lines.append(f"settings (not the defaults): {settings}")
+    lines.extend(written)
     mismatch = None
     if stored is not None:
-        changed = differences(_json_record(record), stored)
+        new = _json_record(record)
+        changed = differences(new, stored)
         source = f"{args.from_run / RECORDS}"
         if changed:
             mismatch = (
                 f"error: the re-run of seed {args.seed} does not reproduce its record in {source}"
                 f" ({', '.join(changed)} differ; stored outcome {stored.get('outcome')}, "
-                f"{stored.get('ticks')} ticks); the files written show the re-run"
+                f"{stored.get('ticks')} ticks)"
+                + ("; the files written show the re-run" if written else "")
             )
         else:
             lines.append(f"matches the stored record of seed {args.seed} in {source}")
+        if only_one := unmatched(new, stored):
+            lines.append(f"note: not compared (in one record only): {', '.join(only_one)}")
         if missing:
             lines.append(f"note: run.json names no {', '.join(missing)}: defaults used")
     try:
@@ -292,6 +308,19 @@ def main(argv: list[str] | None = None) -> int:
         print(mismatch, file=sys.stderr)
         return 1
     return 0
+
+
+def _settings(config: TrialConfig) -> str:
+    """The fields of ``config`` that differ from TrialConfig's defaults (object, contacts and
+    law are in the report's first line)."""
+    default = TrialConfig()
+    shown = ("object", "contacts", "law")
+    changed = [
+        f"{name}={getattr(config, name)!r}"
+        for name in config_fields()
+        if name not in shown and getattr(config, name) != getattr(default, name)
+    ]
+    return ", ".join(changed)
 
 
 def _report(record) -> str:

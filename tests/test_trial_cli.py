@@ -16,7 +16,7 @@ import pytest
 
 from experiments import demo, towel_roll
 from experiments import trial as trial_command
-from experiments.trial import NOT_COMPARED, differences
+from experiments.trial import NOT_COMPARED, differences, unmatched
 
 
 @pytest.fixture(scope="module")
@@ -83,8 +83,24 @@ def test_differences_skip_what_is_not_deterministic():
     new = {"seed": 1, "ticks": 4, "wall_s": 0.7, "history": {"a": [1]}}
     assert set(NOT_COMPARED) == {"wall_s", "trace", "trace_error"}
     assert differences(new, stored) == []
-    assert differences({**new, "reason": ""}, stored) == ["reason"]  # a missing field differs
     assert differences({**new, "history": {"a": [None]}}, stored) == ["history"]
+    assert differences({**new, "ticks": 5}, stored) == ["ticks"]
+    # A field only one record holds (the schema changed since the run) is not compared.
+    assert differences({**new, "curvature": "oracle"}, stored) == []
+    assert unmatched({**new, "curvature": "oracle"}, stored) == ["curvature"]
+
+
+def test_a_field_the_stored_record_lacks_is_named_not_compared(run, tmp_path, capsys):
+    older = tmp_path / "run"
+    shutil.copytree(run, older)
+    records = [json.loads(line) for line in (older / "trials.jsonl").read_text().splitlines()]
+    for record in records:
+        del record["oracle_curvature"]
+    (older / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    assert trial_command.main(["--from", str(older), "--seed", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "matches the stored record of seed 1" in out
+    assert "note: not compared (in one record only): oracle_curvature" in out
 
 
 def test_from_refuses_configuration_flags_and_bad_runs(run, tmp_path, capsys):
