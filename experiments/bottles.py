@@ -5,7 +5,8 @@
 
 Writes OUT/trials.jsonl, OUT/summary.json and the figures OUT/orientation.png and
 OUT/residuals.png (OUT defaults to out/squirt_bottle or out/detergent_bottle); see
-experiments.batch.
+experiments.batch. Any TrialConfig field can be set with ``--set NAME=VALUE`` or ``--config
+FILE.toml`` (see experiments.cli); OUT/run.json records the configuration the run used.
 """
 
 from __future__ import annotations

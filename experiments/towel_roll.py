@@ -2,9 +2,12 @@
 
     python -m experiments.towel_roll --contacts 2          # 58 trials, Figs. 4 and 5
     python -m experiments.towel_roll --contacts 3          # 40 trials, Fig. 6
+    python -m experiments.towel_roll --set speed_gain=0.02 --out out/towel_roll_2_gain_002
 
 Writes OUT/trials.jsonl, OUT/summary.json and the figures OUT/orientation.png and
 OUT/residuals.png (OUT defaults to out/towel_roll_2 or out/towel_roll_3); see experiments.batch.
+Any TrialConfig field can be set with ``--set NAME=VALUE`` or ``--config FILE.toml`` (see
+experiments.cli); OUT/run.json records the configuration the run used.
 """
 
 from __future__ import annotations
