@@ -135,18 +135,22 @@ def add_max_ticks_argument(parser: argparse.ArgumentParser) -> None:
 #: The namespace attribute listing the destinations of the flags given on the command line.
 EXPLICIT = "explicit_flags"
 
-#: Command flags that set a TrialConfig field: flag destination -> (field, value -> field value).
-#: A value flag counts when given (:class:`StoreExplicit`), a switch when on.
-FLAG_FIELDS: dict[str, tuple[str, typing.Callable[[Any], Any]]] = {
-    "object": ("object", lambda value: value),
-    "contacts": ("contacts", lambda value: value),
-    "law": ("law", lambda value: value),
-    "max_ticks": ("max_ticks", lambda value: value),
-    "rate": ("control_hz", lambda value: value),
-    "force": ("force_setpoint", lambda value: value),
-    "free_object": ("hold_object", lambda on: not on),
-    "no_avoidance": ("avoidance", lambda on: not on),
-    "no_noise": ("noise", lambda on: not on),
+#: Command value flags that set a TrialConfig field: flag destination -> field. They count when
+#: given on the command line, which they record with ``action=StoreExplicit``.
+VALUE_FLAGS: dict[str, str] = {
+    "object": "object",
+    "contacts": "contacts",
+    "law": "law",
+    "max_ticks": "max_ticks",
+    "rate": "control_hz",
+    "force": "force_setpoint",
+}
+#: Command switches (``store_true``) that set a boolean TrialConfig field when on:
+#: flag destination -> (field, its value when the switch is on).
+SWITCHES: dict[str, tuple[str, bool]] = {
+    "free_object": ("hold_object", False),
+    "no_avoidance": ("avoidance", False),
+    "no_noise": ("noise", False),
 }
 
 
@@ -329,19 +333,29 @@ def _flag_name(dest: str) -> str:
     return "--" + dest.replace("_", "-")
 
 
+def given_flags(args: argparse.Namespace) -> dict[str, tuple[str, Any]]:
+    """The configuration flags given on the command line: field -> (flag, field value)."""
+    explicit = getattr(args, EXPLICIT, set())
+    flags = {
+        name: (_flag_name(dest), getattr(args, dest))
+        for dest, name in VALUE_FLAGS.items()
+        if dest in explicit
+    }
+    for dest, (name, value) in SWITCHES.items():
+        if getattr(args, dest, None) is True:
+            flags[name] = (_flag_name(dest), value)
+    return flags
+
+
 def config_from_args(
     parser: argparse.ArgumentParser, args: argparse.Namespace, **fixed: Any
 ) -> TrialConfig:
-    """The TrialConfig of parsed flags: ``--config``, the command's flags (:data:`FLAG_FIELDS`)
-    and ``--set``, in that precedence, and ``fixed`` (fields the command sets itself); a
-    contradiction, an unknown field or a value TrialConfig refuses is ``parser.error``."""
+    """The TrialConfig of parsed flags: ``--config``, the command's flags (:data:`VALUE_FLAGS`
+    given, :data:`SWITCHES` on) and ``--set``, in that precedence, and ``fixed`` (fields the
+    command sets itself); a contradiction, an unknown field or a value TrialConfig refuses is
+    ``parser.error``."""
     values = dict(getattr(args, "config", None) or {})
-    explicit = getattr(args, EXPLICIT, set())
-    flags: dict[str, tuple[str, Any]] = {}
-    for dest, (name, convert) in FLAG_FIELDS.items():
-        given = getattr(args, dest, None)
-        if dest in explicit or (given is True and dest not in explicit):
-            flags[name] = (_flag_name(dest), convert(given))
+    flags = given_flags(args)
     values.update({name: value for name, (_, value) in flags.items()})
     for name, value in getattr(args, "set", None) or []:
         if name in flags and flags[name][1] != value:

@@ -46,8 +46,6 @@ import numpy as np
 
 from controllers import LAWS
 from experiments.cli import (
-    EXPLICIT,
-    FLAG_FIELDS,
     OneLineParser,
     StoreExplicit,
     add_avoidance_argument,
@@ -56,6 +54,7 @@ from experiments.cli import (
     config_fields,
     config_from_args,
     field_value,
+    given_flags,
     non_negative_int,
     object_name,
     output_path,
@@ -173,11 +172,7 @@ def _write_atomically(path: Path, text: str) -> None:
 
 def _configuration_flags(args) -> list[str]:
     """The configuration flags given on the command line (refused with ``--from``)."""
-    given = [
-        "--" + dest.replace("_", "-")
-        for dest in FLAG_FIELDS
-        if dest in getattr(args, EXPLICIT, set()) or getattr(args, dest, None) is True
-    ]
+    given = [flag for flag, _ in given_flags(args).values()]
     if args.set:
         given.append("--set")
     if args.config is not None:

@@ -255,3 +255,13 @@ def test_run_json_holds_the_effective_configuration_and_resume_holds_to_it(tmp_p
     lines = (out / "trials.jsonl").read_text().splitlines()
     assert [json.loads(line)["seed"] for line in lines] == [0, 1]
     assert json.loads((out / "run.json").read_text())["config"] == stored
+
+
+def test_only_the_configuration_flags_count(capsys):
+    """A command's own flag that shares a name (here an overwrite switch ``--force``) sets no
+    field; a value flag counts only when given (its default leaves the file's value)."""
+    parser = _parser()
+    parser.add_argument("--force", action="store_true")
+    parser.add_argument("--law", default="force")  # not StoreExplicit: never a configuration flag
+    config = config_from_args(parser, parser.parse_args(["--force", "--law", "switching"]))
+    assert config == TrialConfig()
