@@ -81,7 +81,7 @@ def test_without_egl_osmesa_or_one_clear_error():
     assert result.returncode == 0, result.stderr
     lines = result.stdout.strip().splitlines()
     assert len(lines) == 1, result.stdout
-    if lines[0] != "rendered with osmesa":
+    if not lines[0].startswith("rendered with"):  # OSMesa, or an EGL that is not glvnd's
         assert lines[0].startswith("RenderError: offscreen rendering unavailable")
         assert "egl:" in lines[0] and "osmesa:" in lines[0]
 
