@@ -52,8 +52,9 @@ WIDTH, HEIGHT = 640, 480
 ARROW_LENGTH = 0.06
 ARROW_WIDTH = 0.004
 ARROW_RGBA = (0.95, 0.1, 0.85, 1.0)
-#: Shadow map size (pixels) of the renderers: MuJoCo's default 4096 costs 4x the frame
-#: in software GL (llvmpipe) for shadows that look the same at these sizes.
+#: Shadow map size (pixels) of the renderers: MuJoCo's default 4096 nearly doubles a frame's
+#: cost in software GL (llvmpipe: 135 against 74 ms at 640 x 480) for shadows that look the
+#: same at these sizes.
 SHADOW_SIZE = 2048
 #: Backends tried, in order, when ``MUJOCO_GL`` is not set.
 BACKENDS = ("egl", "osmesa")
