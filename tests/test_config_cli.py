@@ -161,10 +161,11 @@ def test_bad_toml_files_are_one_error_line(text, words, tmp_path, capsys):
     assert "cannot read" in _refused(capsys, lambda: _config(["--config", missing]))
 
 
-def test_precedence_defaults_file_flags_and_set(tmp_path, capsys):
+@pytest.mark.parametrize("command", [trial_command, towel_roll], ids=["trial", "towel_roll"])
+def test_precedence_defaults_file_flags_and_set(command, tmp_path, capsys):
     path = tmp_path / "exp.toml"
     path.write_text('speed_gain = 0.01\nlaw = "switching"\nhold_object = false\nmax_ticks = 7\n')
-    parser = trial_command.build_parser()
+    parser = command.build_parser()
 
     def config(*argv: str) -> TrialConfig:
         return config_from_args(parser, parser.parse_args(["--config", str(path), *argv]))
