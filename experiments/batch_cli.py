@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -117,6 +118,11 @@ def report(summary: dict, out: Path, timing: dict | None = None) -> str:
             f"trials on {timing['workers']} workers"
         )
     lines.append(f"results: {out}/summary.json, {out}/trials.jsonl, {out}/*.png")
+    quoted = shlex.quote(str(out))
+    lines.append(
+        f"a trial's trace: python -m experiments.trial --from {quoted} --seed N --rerun "
+        f"trace.rrd; as a table: python -m experiments.results {quoted} --csv trials.csv"
+    )
     return "\n".join(lines)
 
 
