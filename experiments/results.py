@@ -180,20 +180,17 @@ def _dtype(hint) -> str | None:
     return {float: "float64", int: "Int64", bool: "boolean"}.get(base)
 
 
-def _schema() -> dict[str, str]:
-    """Column dtypes of the flattened record (from TrialRecord's and LiftResult's fields)."""
-    schema = {}
+def _schema() -> dict[str, str | None]:
+    """The columns of the flattened record and their dtypes (None: as pandas reads them), from
+    TrialRecord's and LiftResult's fields."""
+    schema: dict[str, str | None] = {}
     record_hints = typing.get_type_hints(TrialRecord)
     for f in fields(TrialRecord):
         if f.name in _NESTED or f.name == "trace":
             continue
-        dtype = _dtype(record_hints[f.name])
-        if dtype:
-            schema[f.name] = dtype
+        schema[f.name] = _dtype(record_hints[f.name])
     for name, hint in typing.get_type_hints(LiftResult).items():
-        dtype = _dtype(hint)
-        if dtype:
-            schema[f"lift_{name}"] = dtype
+        schema[f"lift_{name}"] = _dtype(hint)
     for prefix in ("initial_contacts", "final_contacts"):
         schema[f"{prefix}_count"] = "Int64"
         for finger in FINGERS:
@@ -212,7 +209,7 @@ def _typed(frame: pd.DataFrame) -> pd.DataFrame:
         if dtype:
             schema[f"config_{name}"] = dtype
     for column, dtype in schema.items():
-        if column not in frame:
+        if column not in frame or dtype is None:
             continue
         series = frame[column]
         try:

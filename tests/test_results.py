@@ -224,3 +224,16 @@ def test_command_line_errors(capsys, runs, tmp_path):
         assert exit_info.value.code == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "error" in err[0], (argv, err)
+
+
+def test_a_run_without_trials_has_the_same_record_columns(runs, tmp_path):
+    """A run killed before its first trial loads as an empty frame with every record column,
+    so that it concatenates with the others."""
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "trials.jsonl").write_text("")
+    frame, full = load(empty), load(runs[0])
+    assert len(frame) == 0
+    assert list(frame.columns) == [c for c in full.columns if not c.startswith("config_")]
+    assert len(pd.concat([full, frame])) == len(full)
+    assert list(load_history(empty).columns) == ["run", "seed", "tick"]
