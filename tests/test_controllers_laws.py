@@ -303,3 +303,72 @@ def test_near_parallel_opposition_triggers_the_escape():
         vb = LAWS[name](batch)
         for i, item in enumerate(batch_items[:3]):
             assert np.allclose(vb[i], LAWS[name](item), atol=1e-15), (name, i)
+
+
+def test_escape_centroids_of_both_faces_single_and_batched():
+    """Eq. (5) with one contact alone on the first face and two on the opposite face: the
+    singleton's centroid is itself (zero velocity), each of the pair moves away from the pair's
+    centroid. Batched evaluation (two sets with different face counts) equals one by one."""
+    one_two = Contacts(
+        [[0.1, 0.0, 1.0], [0.3, 0.1, -1.0], [-0.1, -0.1, -1.0]],
+        [[0, 0, 1.0], [0, 0, -1.0], [0, 0, -1.0]],
+    )
+    esc = escape_velocities(one_two)
+    np.testing.assert_allclose(esc, [[0, 0, 0], [0.2, 0.1, 0], [-0.2, -0.1, 0]], atol=1e-15)
+    two_one = Contacts(
+        [[0.2, 0.0, 1.0], [-0.2, 0.0, 1.0], [0.0, 0.1, -1.0]],
+        [[0, 0, 1.0], [0, 0, 1.0], [0, 0, -1.0]],
+    )
+    batch = Contacts(
+        np.stack([one_two.positions, two_one.positions]),
+        np.stack([one_two.normals, two_one.normals]),
+    )
+    vb = escape_velocities(batch)
+    np.testing.assert_allclose(vb[0], esc, atol=1e-15)
+    np.testing.assert_allclose(vb[1], escape_velocities(two_one), atol=1e-15)
+    for name in ("force", "moment", "switching", "approx_null_space"):
+        np.testing.assert_allclose(LAWS[name](batch), vb, atol=1e-15)
+
+
+def test_strict_projector_at_exact_antipodal_opposition_and_its_cutoff():
+    """At f = 0 (antipodal pair) Ĵ_f Ĵ_fᵀ is singular: the strict projector (damping 0) must
+    drop the singular direction (the pseudo-inverse), not divide by zero, and the moment
+    velocities (m × n, −m × n) pass unchanged (they already leave f alone). ``rcond`` is honoured:
+    with rcond = 1 no singular value passes the cut and the projector is the identity."""
+    c = Contacts([[0.3, 0.2, 1.0], [-0.3, -0.2, -1.0]], [[0, 0, 1.0], [0, 0, -1.0]])
+    y = LAWS["moment"](c)
+    assert np.linalg.norm(y) > 0.1
+    strict = ns_projector_apply(c.normals, y, damping=0.0)
+    assert np.all(np.isfinite(strict))
+    np.testing.assert_allclose(strict, y, atol=1e-12)
+    np.testing.assert_allclose(
+        LAWS["approx_null_space"](c, damping=0.0), LAWS["force"](c) + y, atol=1e-12
+    )
+    tilted = near_antipodal(0.3)
+    identity = LAWS["approx_null_space"](tilted, damping=0.0, rcond=1.0)
+    np.testing.assert_allclose(identity, LAWS["force"](tilted) + LAWS["moment"](tilted))
+    assert not np.allclose(LAWS["approx_null_space"](tilted, damping=0.0), identity)
+
+
+def test_common_tangent_frames_single_and_batched():
+    """Section V-B frames: v ⟂ n1, n2, unit; u_i = v × n_i, so (u_i, v, n_i) is right-handed;
+    for parallel normals any unit v ⟂ n1. Batched input gives the same frames as one by one."""
+    from controllers import common_tangent_frames
+
+    rng = np.random.default_rng(3)
+    n1 = rng.standard_normal((5, 3))
+    n1 /= np.linalg.norm(n1, axis=1, keepdims=True)
+    n2 = rng.standard_normal((5, 3))
+    n2 /= np.linalg.norm(n2, axis=1, keepdims=True)
+    n2[0] = n1[0]  # parallel
+    n2[1] = -n1[1]  # antiparallel
+    u1, u2, v = common_tangent_frames(n1, n2)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.sum(v * n1, axis=1), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.sum(v * n2, axis=1), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.cross(u1, v), n1, atol=1e-12)
+    np.testing.assert_allclose(np.cross(u2, v), n2, atol=1e-12)
+    for i in range(5):
+        single = common_tangent_frames(n1[i], n2[i])
+        for a, b in zip(single, (u1[i], u2[i], v[i]), strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-15)

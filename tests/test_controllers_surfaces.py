@@ -77,3 +77,54 @@ def test_simulator_records_and_converges():
     assert tr.steps < 400  # stopped early once converged
     c = tr.final_contacts()
     assert c.positions.shape == (1, 2, 3)
+
+
+def test_surface_parameters_defaults_and_validation():
+    """Constructors keep what they are given, have the documented defaults and refuse sizes that
+    do not make a closed convex surface (a capsule of half-length 0 is a sphere: allowed)."""
+    assert (Capsule().radius, Capsule().half_length) == (0.5, 0.5)
+    assert Sphere().radius == 1.0 and np.array_equal(Sphere().center, np.zeros(3))
+    assert np.array_equal(Ellipsoid().semi_axes, [0.6, 0.8, 1.0]) and Ellipsoid().exponent == 2
+    box = Superellipsoid()
+    assert np.array_equal(box.semi_axes, [1.0, 1.0, 1.0]) and box.exponent == 4.0
+    assert Capsule(0.3, 0.0).characteristic_length == 0.3
+    assert Capsule(0.3, 0.4).characteristic_length == pytest.approx(0.7)
+    for bad in [(0.0, 0.5), (-0.1, 0.5), (0.5, -0.1), (0.0, -0.1)]:
+        with pytest.raises(ValueError, match="radius"):
+            Capsule(*bad)
+    for bad in (0.0, -1.0):
+        with pytest.raises(ValueError, match="radius"):
+            Sphere(bad)
+    for axes in [(0.0, 1.0, 1.0), (1.0, -1.0, 1.0), (1.0, 1.0)]:
+        with pytest.raises(ValueError, match="semi_axes"):
+            Superellipsoid(axes)
+    with pytest.raises(ValueError, match="exponent"):
+        Superellipsoid((1.0, 1.0, 1.0), 1.9)
+    assert Superellipsoid((1.0, 1.0, 1.0), 2.0).exponent == 2.0  # p = 2 is allowed
+
+
+def test_off_centre_sphere_and_capsule_special_directions():
+    """A sphere about a given centre; the capsule's rays straight up the axis (no cylinder hit)
+    and straight out of it, and its normal on the axis itself (the documented fallback +x)."""
+    s = Sphere(0.5, center=[1.0, -2.0, 0.5])
+    np.testing.assert_allclose(s.project([[1.0, -2.0, 3.0]]), [[1.0, -2.0, 1.0]])
+    np.testing.assert_allclose(s.normal([[1.5, -2.0, 0.5]]), [[1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(s.radial([[0.0, 2.0, 0.0]]), [[1.0, -1.5, 0.5]])
+    np.testing.assert_allclose(
+        s.shape_operator([[1.5, -2.0, 0.5]])[0], np.diag([0.0, 2.0, 2.0]), atol=1e-15
+    )
+    c = Capsule(0.5, 0.4)
+    np.testing.assert_allclose(c.radial([[0.0, 0.0, 2.0], [0.0, 0.0, -1.0]]), [[0, 0, 0.9], [0, 0, -0.9]])
+    np.testing.assert_allclose(c.radial([[3.0, 4.0, 0.0]]), [[0.3, 0.4, 0.0]])
+    # at 45° the ray passes the cylinder's end (t d_z = 0.5 > h) and hits the cap: |p − h e_z| = ρ
+    cap = c.radial([[1.0, 0.0, 1.0]])[0]
+    assert cap[2] > 0.4 and np.linalg.norm(cap - [0.0, 0.0, 0.4]) == pytest.approx(0.5)
+    np.testing.assert_allclose(c.normal([[0.0, 0.0, 0.1]]), [[1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(c.normal([[0.0, 0.0, 0.7]]), [[0.0, 0.0, 1.0]])
+    # the cylinder has no curvature along the axis, the caps are spheres of radius ρ
+    np.testing.assert_allclose(
+        c.shape_operator([[0.5, 0.0, 0.2]])[0], np.diag([0.0, 2.0, 0.0]), atol=1e-15
+    )
+    np.testing.assert_allclose(
+        c.shape_operator([[0.0, 0.0, 0.9]])[0], np.diag([2.0, 2.0, 0.0]), atol=1e-15
+    )
