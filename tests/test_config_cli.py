@@ -129,6 +129,10 @@ def test_values_are_typed_by_the_field(tmp_path):
         ("contacts=4", ["contacts must be 2 or 3"]),
         ("law=nonsense", ["unknown law 'nonsense'"]),
         ("object=banana", ["banana"]),
+        # law_params the law's function does not take, or of the wrong type
+        ('law_params={"bogus": 1}', ["the approx_null_space law takes damping, rcond, escape"]),
+        ('law_params={"escape": "no"}', ["escape of the approx_null_space law must be like"]),
+        ('law_params={"damping": true}', ["damping of the approx_null_space law"]),
     ],
 )
 def test_bad_assignments_are_one_error_line(assignment, words, capsys):
