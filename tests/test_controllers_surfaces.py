@@ -114,7 +114,8 @@ def test_off_centre_sphere_and_capsule_special_directions():
         s.shape_operator([[1.5, -2.0, 0.5]])[0], np.diag([0.0, 2.0, 2.0]), atol=1e-15
     )
     c = Capsule(0.5, 0.4)
-    np.testing.assert_allclose(c.radial([[0.0, 0.0, 2.0], [0.0, 0.0, -1.0]]), [[0, 0, 0.9], [0, 0, -0.9]])
+    axial = c.radial([[0.0, 0.0, 2.0], [0.0, 0.0, -1.0]])
+    np.testing.assert_allclose(axial, [[0, 0, 0.9], [0, 0, -0.9]])
     np.testing.assert_allclose(c.radial([[3.0, 4.0, 0.0]]), [[0.3, 0.4, 0.0]])
     # at 45° the ray passes the cylinder's end (t d_z = 0.5 > h) and hits the cap: |p − h e_z| = ρ
     cap = c.radial([[1.0, 0.0, 1.0]])[0]
