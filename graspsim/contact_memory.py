@@ -4,7 +4,7 @@ The last sensed contact point and normal (so that a contact lost for a few ticks
 tracked along its last normal), ticks since each finger last sensed contact, and two estimates
 of the object's curvature from the sensed contacts: the normal curvature along the commanded
 motion (``curvature_along``, the ``1 + Rκ`` factor of contact tracking), and each contact's full
-shape operator (``shape_operators``, :func:`controllers.shape_estimate.estimate_shape_operator`
+shape operator (``shape_operators``, :func:`controllers.shape_estimate.fit_shape_operator`
 over a window of the last ``SHAPE_WINDOW`` samples: eq. 7's ``K`` from touch).
 """
 
@@ -29,18 +29,21 @@ SHAPE_SPACING = 1e-3
 
 
 class ContactMemory:
-    """Each finger's last sensed contact point and normal, ticks since it was sensed, and an
-    estimate of the object's shape operator there from successive sensed contacts: the
-    exponentially weighted least-squares S with Δn ≈ S Δr (docs/design.md's dn = S dr; the paper's
-    "sensing multiple contact normals")."""
+    """Each finger's last sensed contact point and normal, ticks since it was sensed, and
+    estimates of the object's curvature there from successive sensed contacts (Δn ≈ S Δr,
+    docs/design.md's dn = S dr; the paper's "sensing multiple contact normals"): the
+    exponentially weighted normal curvature along a direction (``curvature_along``) and, with
+    ``shapes``, the windowed shape operators (``shape_operators``; the windows cost a little
+    per tick, so only a trial that estimates curvature keeps them)."""
 
-    def __init__(self, fingers: int, lost_ticks: int) -> None:
+    def __init__(self, fingers: int, lost_ticks: int, shapes: bool = False) -> None:
         self.positions = np.zeros((fingers, 3))
         self.normals = np.zeros((fingers, 3))
         self.age = np.full(fingers, lost_ticks + 1)
         self._step_moments = np.zeros((fingers, 3, 3))  # Σ w Δr Δrᵀ
         self._turn_moments = np.zeros((fingers, 3, 3))  # Σ w Δn Δrᵀ
         self._lost_ticks = lost_ticks
+        self._keeps_shapes = shapes
         # The shape estimate's windows (a ring per finger, ``_filled`` samples, newest at
         # ``_head - 1``) and each finger's last estimate (None before the first).
         self._window_positions = np.zeros((fingers, SHAPE_WINDOW, 3))
@@ -66,6 +69,8 @@ class ContactMemory:
         self.positions[active] = sensed.positions[active]
         self.normals[active] = sensed.normals[active]
         self.age = np.where(active, 0, self.age + 1)
+        if not self._keeps_shapes:
+            return
         # The windows: a finger no longer tracked starts a new one when it touches again.
         lost = self.age > self._lost_ticks
         self._filled[lost] = 0
@@ -107,10 +112,14 @@ class ContactMemory:
 
     def shape_operators(self, unit: float) -> np.ndarray:
         """``(fingers, 3, 3)`` estimated world shape operators (dn = S dr) at the remembered
-        contacts: each finger's window of sensed samples fitted towards its previous estimate
-        (:func:`controllers.shape_estimate.estimate_shape_operator`, whose fallback this is),
-        or towards the unit curvature ``unit`` (1/m; the trial passes 1/L, eq. 3's unit
-        curvature in units of the grasp size) before the first estimate."""
+        contacts (a memory built with ``shapes``): each finger's window of sensed samples
+        fitted towards its previous fit (:func:`controllers.shape_estimate.fit_shape_operator`,
+        eigenvalues then clipped to [0, CURVATURE_MAX]), or towards the unit curvature ``unit``
+        (1/m; the trial passes 1/L, eq. 3's unit curvature in units of the grasp size) before
+        the first fit; that prior is also the fallback of a window that is too short or spans
+        too little motion. Call once per tick: each call carries the fits forward."""
+        if not self._keeps_shapes:
+            raise ValueError("this ContactMemory keeps no shape windows (shapes=False)")
         operators = np.zeros((len(self.age), 3, 3))
         for i, filled in enumerate(self._filled):
             normal = self.normals[i]

@@ -13,6 +13,7 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
+from controllers import LAW_SPECS
 from graspsim.contact_memory import ContactMemory
 from graspsim.contact_sensing import ContactSensor, SensedContacts
 from graspsim.grasp_contacts import FINGER_GROUPS, grasp_contacts
@@ -93,7 +94,8 @@ class TrialRobot:
         self.substeps = substeps(config.control_hz)
         noise = LoadCellNoise(noise_rng, enabled=config.noise)
         self.sensor = ContactSensor(self.model, self.robot, noise, config.contact_threshold)
-        self.contact_memory = ContactMemory(len(FINGERS), config.memory_ticks)
+        estimates = config.curvature == "estimated" and LAW_SPECS[config.law].needs_curvature
+        self.contact_memory = ContactMemory(len(FINGERS), config.memory_ticks, shapes=estimates)
         model = self.model
         servo_dofs = model.jnt_dofadr[model.actuator_trnid[:, 0]]
         self.servo_lead = (-model.actuator_biasprm[:, 2] + model.dof_damping[servo_dofs]) / (
