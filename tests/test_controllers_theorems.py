@@ -180,22 +180,21 @@ def test_approx_null_space_measured_on_capsule_and_box():
 
 
 def shared_v_frames(rng, n):
-    """Random pairs of right-handed frames (u_i, v, n_i) sharing v."""
-    v = rng.standard_normal((n, 3))
-    v /= np.linalg.norm(v, axis=1, keepdims=True)
-    frames = []
-    for _ in range(2):
-        a = rng.standard_normal((n, 3))
-        a -= np.sum(a * v, 1, keepdims=True) * v
-        nn = a / np.linalg.norm(a, axis=1, keepdims=True)
-        frames.append((np.cross(v, nn), nn))  # u = v × n  ⇒  u × v = n
-    (u1, n1), (u2, n2) = frames
+    """Random pairs of right-handed frames (u_i, v, n_i) sharing v, as the project builds them
+    for Section V-B (:func:`controllers.common_tangent_frames`, batched): random unit normals,
+    v ∥ n1 × n2, u_i = v × n_i. The lemmas are then checked on the project's frames."""
+    n1 = rng.standard_normal((n, 3))
+    n1 /= np.linalg.norm(n1, axis=1, keepdims=True)
+    n2 = rng.standard_normal((n, 3))
+    n2 /= np.linalg.norm(n2, axis=1, keepdims=True)
+    u1, u2, v = common_tangent_frames(n1, n2)
     return u1, n1, u2, n2, v
 
 
 def test_lemma3():
     u1, n1, u2, n2, v = shared_v_frames(np.random.default_rng(80), 2000)
     assert np.allclose(np.cross(u1, v), n1) and np.allclose(np.cross(u2, v), n2)
+    assert np.allclose(np.sum(v * n1, 1), 0) and np.allclose(np.sum(v * n2, 1), 0)
     assert np.allclose(np.sum(n1 * u2, 1), -np.sum(n2 * u1, 1), atol=1e-12)
 
 
