@@ -65,7 +65,7 @@ from graspsim.trial import TrialConfig, TrialRecord, run_trial
 
 #: Record fields a re-run is not expected to reproduce: the wall time, and what the batch adds
 #: about its trace file.
-NOT_COMPARED = ("wall_s", "trace", "trace_error")
+NOT_COMPARED = ("wall_s", "trace", "trace_error", "snapshot_error")
 
 
 def build_parser() -> OneLineParser:
@@ -137,6 +137,13 @@ def build_parser() -> OneLineParser:
     )
     parser.add_argument(
         "--out", type=output_path, metavar="FILE.json", help="write the trial record (JSON) here"
+    )
+    parser.add_argument(
+        "--video",
+        type=output_path,
+        metavar="FILE.mp4",
+        help="render the control phase offscreen, every 5th tick at 20 fps (twice real time), "
+        "the sensed normals as arrows: .mp4 (with ffmpeg, else a .gif beside it) or .gif",
     )
     return parser
 
@@ -241,6 +248,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     _writable(args.out, parser)
     _writable(args.rerun, parser)
+    video = None
+    video_errors: tuple[type[Exception], ...] = ()
+    if args.video is not None:
+        from experiments.snapshots import SnapshotError, video_path
+        from graspsim.render import RenderError
+
+        video_errors = (SnapshotError, RenderError)
+
+        try:
+            video = video_path(args.video)
+        except SnapshotError as error:
+            parser.error(f"--video: {error}")
+        _writable(video, parser)
     stored = None
     if args.from_run is not None:
         config, stored, missing = _from_run(parser, args)
@@ -250,7 +270,12 @@ def main(argv: list[str] | None = None) -> int:
     temporaries = [_temporary(path) for path in (args.out, args.rerun) if path is not None]
     written = []
     try:
-        record = run_trial(config, args.seed)
+        observers = []
+        if video is not None:
+            from graspsim.render import VideoObserver
+
+            observers.append(VideoObserver())
+        record = run_trial(config, args.seed, observers)
         # The files first, then the report: a closed pipe on stdout must not lose them.
         if args.out:
             text = json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n"
@@ -262,6 +287,15 @@ def main(argv: list[str] | None = None) -> int:
             write_trace(record, config, _temporary(args.rerun))
             os.replace(_temporary(args.rerun), args.rerun)
             written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
+        if video is not None:
+            from experiments.snapshots import write_trial_video
+
+            made = write_trial_video(observers[0], _json_record(record), video, config.control_hz)
+            written.append(
+                "video: none (the trial stopped before control)"
+                if made is None
+                else f"video: {made}" + ("" if made == args.video else " (no ffmpeg: a GIF)")
+            )
     except KeyboardInterrupt:
         for temporary in temporaries:
             temporary.unlink(missing_ok=True)
@@ -272,6 +306,10 @@ def main(argv: list[str] | None = None) -> int:
         for temporary in temporaries:
             temporary.unlink(missing_ok=True)
         parser.error(f"cannot write {error.filename or 'the output'}: {error.strerror or error}")
+    except video_errors as error:
+        for temporary in temporaries:
+            temporary.unlink(missing_ok=True)
+        parser.error(f"--video: {error}")
     lines = [_report(record)]
     if settings := _settings(config):
         lines.append(f"settings (not the defaults): {settings}")

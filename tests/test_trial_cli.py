@@ -208,3 +208,20 @@ def test_demo_flags(tmp_path, monkeypatch, capsys):
         assert exit_info.value.code == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert (tmp_path / "mine.rrd").read_text() == "keep\n"
+
+
+def test_video_renders_the_control_phase_and_bad_names_are_refused(tmp_path, capsys):
+    """``--video``: a GIF (or an mp4 with ffmpeg) of the control phase whose frames are the
+    trial's (a 40-tick trial keeps ticks 0, 5, ..., 40: 9 frames); a name that is not .mp4 or
+    .gif is one error line, exit 2, before the trial runs."""
+    from PIL import Image
+
+    target = tmp_path / "trial.gif"
+    argv = ["--seed", "3", "--max-ticks", "40", "--video", str(target)]
+    assert trial_command.main(argv) == 0
+    assert f"video: {target}" in capsys.readouterr().out
+    with Image.open(target) as gif:
+        assert gif.n_frames == 9
+    err = _refused(capsys, ["--seed", "3", "--video", str(tmp_path / "trial.avi")])
+    assert "--video" in err and ".mp4 or .gif" in err
+    assert not (tmp_path / "trial.avi").exists()
