@@ -12,21 +12,34 @@ the default ``--seed 0`` runs trial seeds 0, 1, 2, ... (those of ``python -m exp
 Files in the output folder:
 
 - ``trials.jsonl``: one record per line (``TrialRecord.to_json(with_history=True)``, non-finite
-  numbers written as ``null``), appended and flushed as each trial finishes, in finishing order.
-  It is never truncated or rewritten: a run refuses to start on a non-empty one unless resuming,
-  and ``--resume`` refuses a truncated or corrupt one.
-- ``run.json``: the trial configuration of the run; ``--resume`` refuses a different one.
+  numbers written as ``null``), appended (one ``write`` per line) and flushed to disk as each
+  trial finishes, in finishing order, and locked while a run writes it. It is never rewritten:
+  a run refuses to start on a non-empty one unless resuming, ``--resume`` refuses a truncated or
+  corrupt one, and a write that fails (a full disk) is cut back to the last whole line before
+  the run stops (one error line, exit code 2). A seed can appear twice: a crash record, then
+  its re-run; the last record of a seed counts.
+- ``run.json``: the trial configuration of the run; ``--resume`` refuses a different one, and
+  refuses a log whose ``run.json`` is missing (its configuration cannot be checked).
 - ``summary.json``: outcome counts, orientation histograms, convergence statistics, force-closure
   and lift rates, computed from the records of the planned seeds sorted by seed. It holds nothing
   nondeterministic (no wall times), so a resumed run ends with the same file as an uninterrupted
   one.
-- ``timing.json``: wall times (kept out of the summary on purpose).
+- ``timing.json``: wall times (kept out of the summary on purpose) of the last session that ran
+  trials (a ``--resume`` that runs nothing leaves it as it is).
 - ``orientation.png`` and ``residuals.png`` (see :mod:`experiments.figures`).
 - ``traces/seed_<seed>.rrd`` with ``--rerun``.
 
+``summary.json``, ``timing.json``, ``run.json`` and the figures are written atomically (a
+temporary file in the folder, then renamed), so a kill never leaves half of one.
+
 Faults: a trial that raises becomes a record with outcome ``unstable`` and the exception as its
-``reason``; a trial that kills its worker process (a segfault) is re-run alone in a fresh
-process and, if it kills that one too, recorded the same way.
+``reason``; a trial that kills its worker process (a segfault, or an outside kill such as the
+OOM killer's) is re-run alone in a fresh process and, if it dies there too, recorded as
+``unstable`` with the reason "the trial's worker process died (crash)". Such a crash record is
+not a result of the seed, so ``--resume`` runs that seed again (a trial that crashes every time
+stays ``unstable`` with that reason). With ``--resume --rerun``, a seed whose trace could not be
+written is run again too. If the batch process dies (``kill -9``), its workers exit by
+themselves and hold no lock on the log, so ``--resume`` can continue at once.
 """
 
 from __future__ import annotations
@@ -34,50 +47,70 @@ from __future__ import annotations
 import json
 import os
 import sys
+import tempfile
 import time
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
-from experiments.pool import Progress, run_trials
-from experiments.records import RECORDS, BatchError, finite, read_records
-from experiments.summary import Experiment, stats, summarise, to_number
+from experiments.pool import Progress, TrialRunner, run_trials
+from experiments.records import (
+    RECORDS,
+    BatchError,
+    RecordLog,
+    finite,
+    is_crash,
+    latest,
+    read_records,
+    write_atomically,
+    write_json,
+)
+from experiments.summary import SEED_STRIDE, Experiment, stats, summarise, to_number
 from graspsim.trial import TrialConfig
 
+__all__ = ["BatchError", "main", "run_batch", "write_atomically", "write_json"]
 
-def _prepare(out: Path, config_json: dict, resume: bool, log) -> list[dict]:
-    """Check the output folder (its log ``log`` open for appending and locked), return the
-    records already there (resume) or []."""
+
+def _prepare(out: Path, config_json: dict, resume: bool) -> list[dict]:
+    """Check the output folder (its log already open and locked), return the records already
+    there (resume) or []; write ``run.json``."""
     records_path = out / RECORDS
-    _lock(log, out)
-    if records_path.exists() and records_path.stat().st_size and not resume:
+    if records_path.stat().st_size and not resume:
         raise BatchError(
             f"{records_path} already holds trials: pass --resume to continue that run, "
             "or choose another --out"
         )
     records = read_records(records_path) if resume else []
     run_path = out / "run.json"
+    if records and not run_path.exists():
+        raise BatchError(
+            f"--resume: {run_path} is missing, so the configuration of the trials in "
+            f"{records_path} cannot be checked; refusing to resume (restore it, or choose "
+            "another --out)"
+        )
     if resume and run_path.exists():
         try:
             previous = json.loads(run_path.read_text())
-        except (OSError, json.JSONDecodeError):
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
             raise BatchError(f"{run_path} is unreadable; refusing to resume") from None
-        if previous.get("config") != config_json:
+        before = previous.get("config") if isinstance(previous, dict) else None
+        if before != config_json:
+            before = before if isinstance(before, dict) else {}
             changed = sorted(
                 key
-                for key in set(config_json) | set(previous.get("config") or {})
-                if (previous.get("config") or {}).get(key) != config_json.get(key)
+                for key in set(config_json) | set(before)
+                if before.get(key) != config_json.get(key)
             )
             raise BatchError(
                 f"--resume: {out} holds a run with a different configuration "
                 f"({', '.join(changed)}); choose another --out"
             )
     for record in records:
-        for key in ("object", "contacts", "law"):
-            if record.get(key) != config_json[key]:
+        for key in ("object", "contacts", "law", "avoidance"):
+            if key in record and record[key] != config_json[key]:
                 raise BatchError(
-                    f"--resume: {records_path} holds trials of {key}={record.get(key)!r}, "
+                    f"--resume: {records_path} holds trials of {key}={record[key]!r}, "
                     f"not {config_json[key]!r}; choose another --out"
                 )
     try:
@@ -87,24 +120,40 @@ def _prepare(out: Path, config_json: dict, resume: bool, log) -> list[dict]:
     return records
 
 
-def _lock(log, out: Path) -> None:
-    """Hold an exclusive lock on the log for the run: two runs must not append to one file."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock
-        return
-    try:
-        fcntl.flock(log.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
-        raise BatchError(f"another run is writing to {out / RECORDS}; wait for it") from None
-
-
-def write_json(path: Path, value) -> None:
-    path.write_text(json.dumps(value, indent=1, allow_nan=False) + "\n")
-
-
 def _config_json(config: TrialConfig) -> dict:
     return json.loads(json.dumps(finite(asdict(config))))
+
+
+def _to_run(record: dict | None, rerun: bool) -> bool:
+    """Whether a seed with this latest record (None: none) runs in this session."""
+    if record is None or is_crash(record):
+        return True
+    return rerun and "trace_error" in record
+
+
+def _trace_dir(out: Path) -> Path:
+    """``out/traces``, created and checked writable before any trial runs."""
+    trace_dir = out / "traces"
+    try:
+        trace_dir.mkdir(exist_ok=True)
+        with tempfile.TemporaryFile(dir=trace_dir):
+            pass
+    except OSError as error:
+        raise BatchError(f"cannot write traces in {trace_dir}: {error.strerror or error}") from None
+    return trace_dir
+
+
+def _write_output(path: Path, write, log: Path) -> None:
+    """Write one of the run's derived files; a failure is one BatchError line that says the
+    trials are safe."""
+    try:
+        write()
+    except OSError as error:
+        raise BatchError(
+            f"cannot write {error.filename or path}: {error.strerror or error}; the trials are "
+            f"kept in {log}: "
+            "fix it and run the same command with --resume to write it"
+        ) from None
 
 
 def run_batch(
@@ -115,67 +164,81 @@ def run_batch(
     rerun: bool = False,
     quiet: bool = False,
     figures: bool = True,
+    executor: TrialRunner | None = None,
 ) -> dict:
     """Run (or finish, with ``resume``) ``experiment`` into ``out``; returns the summary.
 
-    Raises BatchError for a bad output folder or a corrupt log, before any trial runs."""
+    ``executor`` runs the trials (default :func:`experiments.pool.run_trials`, a process pool;
+    any :class:`experiments.pool.TrialRunner`). Raises BatchError for a bad experiment, a bad
+    output folder or a corrupt log before any trial runs; for a record or a file that cannot be
+    written (a full disk) after keeping every trial already written; and, after writing every
+    file, when ``rerun`` traces could not be written."""
+    if experiment.trials > SEED_STRIDE:
+        raise BatchError(f"at most {SEED_STRIDE} trials per run, not {experiment.trials}")
     out = Path(out)
     workers = workers or os.cpu_count() or 1
+    executor = executor or run_trials
     config = experiment.config
+    planned = experiment.seeds()
     try:
         out.mkdir(parents=True, exist_ok=True)
-        log = open(out / RECORDS, "a")
     except OSError as error:
         raise BatchError(f"cannot write in --out {out}: {error.strerror or error}") from None
-    with log:
-        records = _prepare(out, _config_json(config), resume, log)
-        done = {r["seed"] for r in records}
-        todo = [seed for seed in experiment.seeds() if seed not in done]
-        trace_dir = None
-        if rerun:
-            trace_dir = out / "traces"
-            try:
-                trace_dir.mkdir(exist_ok=True)
-            except OSError as error:
-                raise BatchError(f"cannot create {trace_dir}: {error.strerror or error}") from None
+    log_path = out / RECORDS
+    with RecordLog(log_path) as log:
+        records = _prepare(out, _config_json(config), resume)
+        last = latest(records)
+        todo = [seed for seed in planned if _to_run(last.get(seed), rerun)]
+        trace_dir = _trace_dir(out) if rerun else None
         progress = Progress(
             experiment.name, experiment.trials, experiment.trials - len(todo), not quiet
         )
         start = time.perf_counter()
 
         def keep(record: dict) -> None:
-            log.write(json.dumps(record, allow_nan=False) + "\n")
-            log.flush()
-            os.fsync(log.fileno())
+            log.append(record)
             records.append(record)
             progress.add(record)
 
         try:
-            run_trials(config, todo, workers, keep, trace_dir)
+            executor(config, todo, workers, keep, trace_dir)
         finally:
             progress.close()
         wall = time.perf_counter() - start
-    summary = summarise(experiment, records)
-    write_json(out / "summary.json", summary)
-    planned = set(experiment.seeds())
-    walls = [r.get("wall_s") for r in records if r["seed"] in planned]
-    write_json(
-        out / "timing.json",
-        finite(
-            {
-                "wall_s_this_session": wall,
-                "trials_this_session": len(todo),
-                "workers": workers,
-                "trial_wall_s": stats(walls),
-                "trial_wall_s_sum": float(np.nansum([to_number(w) for w in walls])),
-            }
-        ),
-    )
-    if figures:
-        from experiments.figures import write_figures
+        # The derived files, still under the log's lock (a second run cannot interleave).
+        last = latest(records)
+        ordered = [last[seed] for seed in planned if seed in last]
+        summary = summarise(experiment, ordered)
+        _write_output(
+            out / "summary.json", lambda: write_json(out / "summary.json", summary), log_path
+        )
+        timing_path = out / "timing.json"
+        if todo or not timing_path.exists():  # a no-op resume keeps the real wall time
+            walls = [r.get("wall_s") for r in ordered]
+            timing = finite(
+                {
+                    "wall_s_this_session": wall,
+                    "trials_this_session": len(todo),
+                    "workers": workers,
+                    "trial_wall_s": stats(walls),
+                    "trial_wall_s_sum": float(np.nansum([to_number(w) for w in walls])),
+                }
+            )
+            _write_output(timing_path, lambda: write_json(timing_path, timing), log_path)
+        if figures:
+            from experiments.figures import write_figures
 
-        ordered = sorted((r for r in records if r["seed"] in planned), key=lambda r: r["seed"])
-        write_figures(summary, ordered, out)
+            _write_output(
+                out / "orientation.png", lambda: write_figures(summary, ordered, out), log_path
+            )
+    if rerun:
+        failed = [r for r in ordered if "trace_error" in r]
+        if failed:
+            raise BatchError(
+                f"{len(failed)} of {len(ordered)} traces could not be written (seed "
+                f"{failed[0]['seed']}: {failed[0]['trace_error']}); the records, summary and "
+                "figures are written: fix the traces folder and run again with --resume --rerun"
+            )
     return summary
 
 

@@ -2,15 +2,21 @@
 
 - ``orientation.png``: hand orientation before (a) and after (b) grasp synthesis, counts of trials
   per bin over [0, π/2] (Figs. 4 and 6); in (b) the converged trials are stacked under the others
-  (the paper's operator-stopped trials are our palm collisions).
+  (the paper's operator-stopped trials are our palm collisions). Each panel's title says how many
+  trials it counts (a trial without an orientation, a crashed one, is in neither).
 - ``residuals.png``: mean true ε_f (a) and ε_m (b) against controller step over the converged
-  trials (Figs. 5, 7 and 8: the paper averages the trials of the main peak). A trial's history is
-  held at its final value once it has converged, up to the longest converged trial, and over
-  ticks without a true grasp (a true contact flickering) at its previous value.
+  trials (Figs. 5, 7 and 8: the paper averages the trials of the main peak), the step on a log
+  axis so that the first few hundred steps, where the residuals fall, are not squeezed by the
+  slowest trial. A trial's history is held at its final value once it has converged, up to the
+  longest converged trial, and over ticks without a true grasp (a true contact flickering) at
+  its previous value.
+
+Both are written atomically (:func:`experiments.records.write_atomically`).
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -19,7 +25,10 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
+
+from experiments.records import write_atomically
 
 TITLES = {
     "towel_roll": "towel roll",
@@ -33,7 +42,22 @@ def _title(summary: dict) -> str:
     return f"{name}, {summary['contacts']} contacts, {summary['law']}"
 
 
-def orientation_figure(summary: dict, path: Path) -> Path:
+def _save(figure: Figure, path: Path) -> Path:
+    """Save ``figure`` as PNG atomically and close it."""
+    buffer = io.BytesIO()
+    try:
+        figure.savefig(buffer, format="png", dpi=110)
+    finally:
+        plt.close(figure)
+    write_atomically(path, buffer.getvalue())
+    return path
+
+
+def _trials(count: int) -> str:
+    return f"{count} trial{'' if count == 1 else 's'}"
+
+
+def orientation_plot(summary: dict) -> Figure:
     """Orientation histograms before and after, from ``summary['orientation']``."""
     orientation = summary["orientation"]
     edges = np.asarray(orientation["bin_edges"])
@@ -42,25 +66,27 @@ def orientation_figure(summary: dict, path: Path) -> Path:
     others = np.asarray(orientation["final"]) - converged
     figure, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharey=True)
     axes[0].bar(centres, orientation["initial"], widths, color="tab:grey")
-    axes[0].set_title("(a) before")
+    axes[0].set_title(f"(a) before: {_trials(int(np.sum(orientation['initial'])))}")
     axes[1].bar(centres, converged, widths, color="tab:blue", label="converged")
     axes[1].bar(centres, others, widths, bottom=converged, color="tab:orange", label="stopped")
-    axes[1].set_title("(b) after")
+    axes[1].set_title(
+        f"(b) after: {_trials(int(np.sum(orientation['final'])))}, {int(converged.sum())} converged"
+    )
     axes[1].legend(loc="upper left", frameon=False)
     for axis in axes:
         axis.set_xlim(edges[0], edges[-1])
         axis.set_xlabel("orientation (rad)")
     axes[0].set_ylabel("trials")
     axes[0].yaxis.set_major_locator(MaxNLocator(integer=True))
-    figure.suptitle(f"{_title(summary)}: {summary['trials']} trials")
+    missing = max(orientation["missing_initial"], orientation["missing_final"])
+    note = f" ({missing} without an orientation)" if missing else ""
+    figure.suptitle(f"{_title(summary)}: {_trials(summary['trials'])}{note}")
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return figure
 
 
-def residuals_figure(summary: dict, records: list[dict], path: Path) -> Path:
-    """Mean true ε_f and ε_m against controller step over the converged trials."""
+def residuals_plot(summary: dict, records: list[dict]) -> Figure:
+    """Mean true ε_f and ε_m against controller step (log axis) over the converged trials."""
     from experiments.summary import mean_residuals
 
     means = mean_residuals(records)
@@ -71,21 +97,34 @@ def residuals_figure(summary: dict, records: list[dict], path: Path) -> Path:
         values = means[key]
         if values.size:
             axis.plot(np.arange(1, values.size + 1), values, color="tab:blue")
+            axis.set_xscale("log")
+            axis.set_xlim(1, max(values.size, 2))
         else:
             axis.text(0.5, 0.5, "no converged trials", ha="center", transform=axis.transAxes)
         axis.set_title(label)
-        axis.set_xlabel("controller step")
+        axis.set_xlabel("controller step (log scale)")
         axis.set_ylim(bottom=0)
     axes[0].set_ylabel("mean over converged trials")
-    figure.suptitle(f"{_title(summary)}: {means['trials']} converged trials (true residuals)")
+    figure.suptitle(
+        f"{_title(summary)}: {means['trials']} converged trial"
+        f"{'' if means['trials'] == 1 else 's'} (true residuals)"
+    )
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    return figure
+
+
+def orientation_figure(summary: dict, path: Path) -> Path:
+    """``orientation_plot`` written to ``path``."""
+    return _save(orientation_plot(summary), path)
+
+
+def residuals_figure(summary: dict, records: list[dict], path: Path) -> Path:
+    """``residuals_plot`` written to ``path``."""
+    return _save(residuals_plot(summary, records), path)
 
 
 def write_figures(summary: dict, records: list[dict], out: Path) -> list[Path]:
-    """Both figures into ``out``."""
+    """Both figures into ``out`` (atomically; OSError if they cannot be written)."""
     out = Path(out)
     return [
         orientation_figure(summary, out / "orientation.png"),

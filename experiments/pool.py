@@ -1,19 +1,53 @@
-"""Trials in parallel on a process pool, with a progress bar; a trial that kills its worker is
-re-run alone."""
+"""How a batch's trials are executed: in parallel on a process pool (:func:`run_trials`), with a
+progress bar; a trial that kills its worker is re-run alone.
+
+The seam for other executors (a cluster) is :class:`TrialRunner`: a function with the signature
+and the fault semantics of :func:`run_trials`. The executor only runs trials and hands their
+records back; writing them (the log, :class:`experiments.records.RecordLog`) stays with the
+caller's ``on_record``.
+"""
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
+import os
 import signal
 import sys
+import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
+from typing import Protocol
 
-from experiments.records import failure_record, run_one
+from experiments.records import crash_record, run_one
 from graspsim.trial import TrialConfig
+
+
+class TrialRunner(Protocol):
+    """An executor of a batch's trials: :func:`run_trials` or another with its contract.
+
+    ``runner(config, seeds, workers, on_record, trace_dir)`` runs every seed of ``seeds`` once
+    with :func:`experiments.records.run_one` (``trace`` = ``trace_dir / f"seed_{seed}.rrd"`` when
+    ``trace_dir`` is given) on at most ``workers`` trials at a time, and calls
+    ``on_record(record)`` in the calling process, once per seed, as each finishes (in any order).
+    Faults: a trial that raises is already an ``unstable`` record (``run_one``); a trial whose
+    worker process dies is run once more on its own, and if that worker dies too its record is
+    :func:`experiments.records.crash_record` (retried by ``--resume``). Any exception, from
+    ``on_record`` (a full disk) or a KeyboardInterrupt, stops the workers this runner started and
+    propagates, with no further ``on_record`` call."""
+
+    def __call__(
+        self,
+        config: TrialConfig,
+        seeds: list[int],
+        workers: int,
+        on_record: Callable[[dict], None],
+        trace_dir: Path | None = None,
+    ) -> None: ...
 
 
 class Progress:
@@ -57,9 +91,37 @@ class Progress:
             print(file=sys.stderr, flush=True)
 
 
-def _worker_init() -> None:
+PR_SET_PDEATHSIG = 1
+#: How often a worker checks that its parent is alive (where PR_SET_PDEATHSIG is missing).
+WATCHDOG_S = 0.5
+
+
+def _die_with_parent(parent: int) -> None:
+    """Make this worker exit when ``parent`` (the batch) dies, however it dies (``kill -9``
+    included): the kernel's parent-death signal on Linux, and a thread that polls the parent's
+    pid everywhere (an orphan is re-parented)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(WATCHDOG_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def _worker_init(parent: int) -> None:
     # Ctrl-C goes to the parent, which stops the pool; workers do not print tracebacks.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
 
 
 def _context():
@@ -67,38 +129,66 @@ def _context():
     return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
 
 
-def _executor(workers: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(workers, mp_context=_context(), initializer=_worker_init)
+class _Pool:
+    """A process pool that knows its own worker processes, to stop them on an interrupt."""
+
+    def __init__(self, workers: int) -> None:
+        self.before = set(multiprocessing.active_children())
+        self.executor = ProcessPoolExecutor(
+            workers, mp_context=_context(), initializer=_worker_init, initargs=(os.getpid(),)
+        )
+
+    def submit(self, config: TrialConfig, seed: int, trace: str | None):
+        return self.executor.submit(run_one, config, seed, trace)
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True)
+
+    def stop(self) -> None:
+        """Cancel what has not started and terminate this pool's workers (mid-trial ones too)."""
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        for process in set(multiprocessing.active_children()) - self.before:
+            process.terminate()
+        for process in set(multiprocessing.active_children()) - self.before:
+            process.join(timeout=5)
 
 
 def _alone(config: TrialConfig, seed: int, trace: str | None) -> dict:
     """Re-run a trial whose pool broke in a fresh single process; a death there is its own."""
-    with _executor(1) as pool:
-        future = pool.submit(run_one, config, seed, trace)
+    pool = _Pool(1)
+    try:
+        future = pool.submit(config, seed, trace)
         try:
-            return future.result()
+            record = future.result()
         except BrokenProcessPool:
-            return failure_record(config, seed, "the trial's worker process died (crash)")
+            record = crash_record(config, seed)
+    except BaseException:
+        pool.stop()
+        raise
+    pool.close()
+    return record
 
 
 def run_trials(
     config: TrialConfig,
     seeds: list[int],
     workers: int,
-    on_record,
+    on_record: Callable[[dict], None],
     trace_dir: Path | None = None,
 ) -> None:
-    """Run ``seeds`` on ``workers`` processes, calling ``on_record(record)`` as each finishes.
+    """Run ``seeds`` on ``workers`` processes, calling ``on_record(record)`` as each finishes
+    (the :class:`TrialRunner` contract).
 
-    At most ``workers`` trials are in flight, so when a worker dies the suspects are few: each is
-    re-run alone (:func:`_alone`)."""
+    At most ``workers`` trials are in flight, so when a worker dies (which breaks the whole pool)
+    the suspects are few: each is re-run alone (:func:`_alone`), then a fresh pool takes the rest.
+    The workers exit by themselves if this process dies (:func:`_die_with_parent`)."""
 
     def trace(seed: int) -> str | None:
         return None if trace_dir is None else str(trace_dir / f"seed_{seed}.rrd")
 
     pending = list(reversed(seeds))
     while pending:
-        pool = _executor(min(workers, len(pending)))
+        pool = _Pool(min(workers, len(pending)))
         flight: dict = {}
         broken: list[int] = []
         broken_pool = False
@@ -106,7 +196,7 @@ def run_trials(
             while pending or flight:
                 while pending and len(flight) < workers and not (broken or broken_pool):
                     try:
-                        future = pool.submit(run_one, config, pending[-1], trace(pending[-1]))
+                        future = pool.submit(config, pending[-1], trace(pending[-1]))
                     except BrokenProcessPool:  # a worker died before we heard of it
                         broken_pool = True
                         break
@@ -125,10 +215,8 @@ def run_trials(
                 if (broken or broken_pool) and not flight:
                     break
         except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
-            for process in multiprocessing.active_children():
-                process.terminate()
+            pool.stop()
             raise
-        pool.shutdown(wait=True)
+        pool.close()
         for seed in sorted(broken):
             on_record(_alone(config, seed, trace(seed)))

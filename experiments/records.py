@@ -1,12 +1,20 @@
 """Trial records on disk: the JSON-ready schema (:class:`graspsim.trial.TrialRecord`'s, failure
-records included), one trial run into a record, and the append-only ``trials.jsonl`` read back."""
+records included), one trial run into a record, the append-only ``trials.jsonl`` (written by
+:class:`RecordLog`, read back by :func:`read_records`) and the atomic writes of the other files.
+
+This is the writing side of a batch. How the trials are executed (a process pool, a cluster) is
+:mod:`experiments.pool`'s business; only the process that holds the :class:`RecordLog` writes."""
 
 from __future__ import annotations
 
+import errno
 import json
 import math
+import os
+import threading
 import time
 import traceback
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +22,12 @@ import numpy as np
 from graspsim.trial import TrialConfig, TrialRecord, run_trial
 
 RECORDS = "trials.jsonl"
+
+#: The ``reason`` of a trial whose worker process died twice (a segfault, or an outside kill such
+#: as the OOM killer's). Such a record is not a result of the seed: ``--resume`` runs it again.
+#: An executor may append detail after it ("...(crash): WorkerCrashedError").
+CRASH_REASON = "the trial's worker process died (crash)"
+_CRASH_PREFIX = "the trial's worker process died"
 
 
 class BatchError(Exception):
@@ -37,6 +51,27 @@ def failure_record(config: TrialConfig, seed: int, reason: str, wall_s: float = 
     """The record of a trial that did not produce one (it raised, or its process died): the
     schema of :class:`graspsim.trial.TrialRecord`, outcome ``unstable``, ``reason`` saying why."""
     return finite(TrialRecord.failed(config, seed, reason, wall_s).to_json(with_history=True))
+
+
+def crash_record(config: TrialConfig, seed: int, detail: str = "") -> dict:
+    """The record of a trial whose worker died twice: ``unstable``, reason :data:`CRASH_REASON`
+    (with ``detail`` appended after a colon when given)."""
+    return failure_record(config, seed, f"{CRASH_REASON}: {detail}" if detail else CRASH_REASON)
+
+
+def is_crash(record: dict) -> bool:
+    """Whether ``record`` says its worker died (not a result of the seed: retried on resume)."""
+    return record.get("outcome") == "unstable" and str(record.get("reason") or "").startswith(
+        _CRASH_PREFIX
+    )
+
+
+def latest(records: Iterable[dict]) -> dict[int, dict]:
+    """The last record of each seed (a log can hold a seed twice: a crash, then its re-run)."""
+    by_seed: dict[int, dict] = {}
+    for record in records:
+        by_seed[record["seed"]] = record
+    return by_seed
 
 
 def run_one(config: TrialConfig, seed: int, trace: str | None = None) -> dict:
@@ -91,3 +126,141 @@ def read_records(path: Path) -> list[dict]:
             raise BatchError(f"{path} line {number} is not a trial record; {advice}")
         records.append(record)
     return records
+
+
+# -- writing --------------------------------------------------------------------------------------
+
+# The descriptors of the open logs of this process. A forked child (a pool worker) closes its
+# copies at once: otherwise an orphaned worker would keep the log's lock after its parent died.
+_OPEN_LOGS: set[int] = set()
+_OPEN_LOGS_LOCK = threading.Lock()
+
+
+def _close_inherited_logs() -> None:
+    for fd in _OPEN_LOGS:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _OPEN_LOGS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_inherited_logs)
+
+# Test hooks: the system calls the log makes (a test injects a full disk through them).
+_write = os.write
+_fsync = os.fsync
+
+
+class RecordLog:
+    """A run's ``trials.jsonl``, open for appending and exclusively locked (``flock``) while open.
+
+    Each record is one line written with one ``write`` (looping only on a short write) and
+    flushed to disk (``fsync``) before :meth:`append` returns. A write that fails (a full disk)
+    is undone: the file is truncated back to its last whole line, so it never holds a partial
+    one, and :class:`BatchError` is raised. The descriptor is not inherited: not by ``exec``
+    (``O_CLOEXEC``), and a forked child closes its copy at once, so only this process holds the
+    lock and it goes with this process."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.owner = os.getpid()
+        flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
+        with _OPEN_LOGS_LOCK:
+            try:
+                self.fd = os.open(self.path, flags, 0o666)
+            except OSError as error:
+                raise BatchError(f"cannot write {self.path}: {error.strerror or error}") from None
+            _OPEN_LOGS.add(self.fd)
+        try:
+            self._lock()
+            self.size = os.fstat(self.fd).st_size
+        except BaseException:
+            self.close()
+            raise
+        self.appended = 0
+
+    def _lock(self) -> None:
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock
+            return
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise BatchError(f"another run is writing to {self.path}; wait for it") from None
+
+    def append(self, record: dict) -> None:
+        """Write ``record`` as one line and flush it to disk; BatchError (and no partial line
+        left) if it cannot be written."""
+        data = (json.dumps(record, allow_nan=False) + "\n").encode()
+        view = memoryview(data)
+        written = 0
+        try:
+            while written < len(data):
+                count = _write(self.fd, view[written:])
+                if count <= 0:
+                    raise OSError(errno.EIO, "the write made no progress")
+                written += count
+            _fsync(self.fd)
+        except OSError as error:
+            try:
+                os.ftruncate(self.fd, self.size)
+                undone = ""
+            except OSError as truncate_error:
+                undone = (
+                    f"; and the partial line could not be removed ({truncate_error.strerror}): "
+                    "delete the file's last line before resuming"
+                )
+            raise BatchError(
+                f"cannot append to {self.path}: {error.strerror or error}; the record of seed "
+                f"{record.get('seed')} is not written, the {self.appended} written before it in "
+                f"this session are kept{undone}; make room and continue with --resume"
+            ) from None
+        self.size += len(data)
+        self.appended += 1
+
+    def close(self) -> None:
+        """Close the log (its lock goes with it); a no-op in a forked child."""
+        if self.fd < 0 or os.getpid() != self.owner:
+            return
+        with _OPEN_LOGS_LOCK:
+            _OPEN_LOGS.discard(self.fd)
+            os.close(self.fd)
+            self.fd = -1
+
+    def __enter__(self) -> RecordLog:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+
+def write_atomically(path: Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same folder, flushed to disk,
+    then renamed over it (``os.replace``): a kill or a full disk leaves the old file or the
+    whole new one, never part of it. Raises OSError (the temporary file removed)."""
+    path = Path(path)
+    if isinstance(data, str):
+        data = data.encode()
+    temporary = path.with_name(f".{path.name}.tmp")
+    try:
+        with open(temporary, "wb") as file:
+            file.write(data)
+            file.flush()
+            os.fsync(file.fileno())
+        os.replace(temporary, path)
+    except BaseException as error:
+        try:
+            temporary.unlink()
+        except OSError:
+            pass
+        if isinstance(error, OSError):  # name the file meant, not the temporary one
+            raise OSError(error.errno, error.strerror or str(error), str(path)) from error
+        raise
+
+
+def write_json(path: Path, value) -> None:
+    """``value`` as indented strict JSON (no NaN), written atomically."""
+    write_atomically(path, json.dumps(value, indent=1, allow_nan=False) + "\n")

@@ -9,9 +9,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from experiments.batch import run_batch, write_json
+from experiments.batch import run_batch
 from experiments.cli import OneLineParser, add_workers_argument
-from experiments.records import RECORDS, read_records
+from experiments.records import RECORDS, latest, read_records, write_json
 from experiments.summary import Experiment
 from graspsim.trial import TrialConfig
 
@@ -37,7 +37,8 @@ def regression_experiment(name: str) -> Experiment:
 
 def reference_of(summary: dict, records: list[dict]) -> dict:
     """What a regression reference keeps of a reduced run."""
-    ordered = sorted(records, key=lambda r: r["seed"])
+    by_seed = latest(records)
+    ordered = [by_seed[seed] for seed in sorted(by_seed)]
     return {
         "experiment": summary["experiment"],
         "regenerate": "python -m experiments.batch --regenerate-references",
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m experiments.batch",
         description="The experiments' batch runner. Run experiments with experiments.towel_roll, "
         "experiments.bottles or experiments.compare; this command regenerates the regression "
-        f"references in {REFERENCE_DIR}.",
+        "references in tests/reference/ of the repository.",
     )
     parser.add_argument(
         "--regenerate-references",

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from experiments.records import finite
+from experiments.records import finite, latest
 from graspsim.trial import OUTCOMES, TrialConfig
 
 SEED_STRIDE = 100_000
@@ -84,12 +84,10 @@ def bin_edges() -> np.ndarray:
 
 
 def summarise(experiment: Experiment, records: list[dict]) -> dict:
-    """The run's summary from its records (any order; only the planned seeds count)."""
+    """The run's summary from its records (any order; only the planned seeds count, and of a seed
+    recorded twice, a crash and its re-run, the last record)."""
     planned = set(experiment.seeds())
-    by_seed = {}
-    for record in records:
-        if record["seed"] in planned:
-            by_seed.setdefault(record["seed"], record)
+    by_seed = {seed: r for seed, r in latest(records).items() if seed in planned}
     records = [by_seed[seed] for seed in sorted(by_seed)]
     config = experiment.config
     edges = bin_edges()

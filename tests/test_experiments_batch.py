@@ -112,6 +112,34 @@ def test_a_new_run_never_overwrites_a_log(tmp_path, capsys):
     assert log.read_text() == '{"seed": 0, "outcome": "converged"}\n'
 
 
+def test_resume_refuses_a_log_whose_configuration_cannot_be_checked(tmp_path, capsys, monkeypatch):
+    # Held-object records, run.json lost, resumed with --free-object: refused, not mixed.
+    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
+    (tmp_path / "run.json").unlink()
+    before = (tmp_path / "trials.jsonl").read_text()
+    capsys.readouterr()
+    for extra in (["--free-object"], []):
+        with pytest.raises(SystemExit) as exit_info:
+            towel_roll.main(["--trials", "3", "--out", str(tmp_path), "--resume", *extra, *FAST])
+        assert exit_info.value.code == 2
+        assert "run.json is missing" in _one_error_line(capsys)
+    assert (tmp_path / "trials.jsonl").read_text() == before
+    assert not (tmp_path / "run.json").exists()
+
+
+def test_a_no_op_resume_keeps_the_timing(tmp_path, monkeypatch):
+    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
+    timing = (tmp_path / "timing.json").read_bytes()
+    assert json.loads(timing)["trials_this_session"] == 2
+    assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), "--resume", *FAST]) == 0
+    assert (tmp_path / "timing.json").read_bytes() == timing
+    # A resume that runs trials writes its own.
+    assert towel_roll.main(["--trials", "3", "--out", str(tmp_path), "--resume", *FAST]) == 0
+    assert json.loads((tmp_path / "timing.json").read_text())["trials_this_session"] == 1
+
+
 def test_resume_refuses_another_configuration(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
     assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
@@ -141,6 +169,7 @@ def test_resume_refuses_another_configuration(tmp_path, capsys, monkeypatch):
         (towel_roll.main, ["--workers", "0"]),
         (towel_roll.main, ["--seed", "-1"]),
         (compare.main, ["--trials", "0"]),
+        (compare.main, ["--trials", "100001"]),
         (batch.main, []),
     ],
 )
@@ -218,6 +247,7 @@ def test_a_trial_that_raises_becomes_an_unstable_record(tmp_path, monkeypatch):
 
 @pytest.mark.skipif("fork" not in __import__("multiprocessing").get_all_start_methods(), reason="")
 def test_a_trial_that_kills_its_worker_becomes_an_unstable_record(tmp_path, monkeypatch):
+    # Deterministic: seed 2 kills every worker that runs it, in the pool and alone.
     def deadly(config, seed):
         if seed == 2:
             os._exit(3)  # as a segfault in the physics would
@@ -228,7 +258,8 @@ def test_a_trial_that_kills_its_worker_becomes_an_unstable_record(tmp_path, monk
     summary = run_batch(experiment, tmp_path, workers=2, quiet=True, figures=False)
     records = {r["seed"]: r for r in read_records(tmp_path / "trials.jsonl")}
     assert sorted(records) == [0, 1, 2, 3, 4]
-    assert records[2]["outcome"] == "unstable" and "died" in records[2]["reason"]
+    assert records[2]["outcome"] == "unstable"
+    assert records[2]["reason"] == record_files.CRASH_REASON
     assert summary["outcomes"] == {
         "converged": 4,
         "palm_collision": 0,
@@ -239,6 +270,44 @@ def test_a_trial_that_kills_its_worker_becomes_an_unstable_record(tmp_path, monk
         "timeout": 0,
         "unstable": 1,
     }
+
+
+def test_rerun_refuses_an_unwritable_traces_folder_before_any_trial(tmp_path, capsys):
+    (tmp_path / "traces").write_text("not a folder")
+    with pytest.raises(SystemExit) as exit_info:
+        towel_roll.main(["--trials", "2", "--out", str(tmp_path), "--rerun", *FAST])
+    assert exit_info.value.code == 2
+    assert "traces" in _one_error_line(capsys)
+    assert (tmp_path / "trials.jsonl").read_text() == ""
+
+
+def test_traces_that_cannot_be_written_are_an_error_and_retried(tmp_path, capsys, monkeypatch):
+    import graspsim.recording
+
+    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+
+    def broken_trace(record, config, path):
+        raise PermissionError(13, "Permission denied", path)
+
+    monkeypatch.setattr(graspsim.recording, "write_trace", broken_trace)
+    argv = ["--trials", "3", "--out", str(tmp_path), "--rerun", *FAST]
+    with pytest.raises(SystemExit) as exit_info:
+        towel_roll.main(argv)
+    assert exit_info.value.code == 2
+    error = _one_error_line(capsys)
+    assert "3 of 3 traces could not be written" in error and "Permission denied" in error
+    assert (tmp_path / "summary.json").exists()  # the run's results are written all the same
+    monkeypatch.undo()
+    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(graspsim.recording, "write_trace", lambda r, c, path: Path(path).touch())
+    assert towel_roll.main([*argv, "--resume"]) == 0
+    assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == [
+        "seed_0.rrd",
+        "seed_1.rrd",
+        "seed_2.rrd",
+    ]
+    last = record_files.latest(read_records(tmp_path / "trials.jsonl"))
+    assert all(r.get("trace") == f"seed_{s}.rrd" for s, r in last.items())
 
 
 def test_rerun_writes_a_trace_per_trial(tmp_path):
@@ -327,3 +396,23 @@ def test_two_runs_never_write_one_log(tmp_path, capsys):
             towel_roll.main(["--trials", "1", "--out", str(tmp_path), "--resume", *FAST])
     assert exit_info.value.code == 2
     assert "another run" in _one_error_line(capsys)
+
+
+# -- figures --------------------------------------------------------------------------------------
+
+
+def test_figures_say_what_they_count_and_spread_the_first_steps():
+    from experiments.figures import orientation_plot, residuals_plot
+
+    config = TrialConfig()
+    records = [record_files.finite(_fake_record(config, s).to_json()) for s in range(3)]
+    records.append(record_files.failure_record(config, 3, "exception X"))
+    summary = summarise(Experiment("t", config, trials=4), records)
+    figure = orientation_plot(summary)
+    titles = [axis.get_title() for axis in figure.axes]
+    assert titles[0] == "(a) before: 3 trials"
+    assert titles[1] == "(b) after: 3 trials, 3 converged"
+    assert "4 trials (1 without an orientation)" in figure.get_suptitle()
+    figure = residuals_plot(summary, records)
+    assert [axis.get_xscale() for axis in figure.axes] == ["log", "log"]
+    assert "3 converged trials" in figure.get_suptitle()
