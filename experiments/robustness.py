@@ -9,8 +9,8 @@ factor of :data:`FACTORS` is set to each of its levels with every other factor a
 there):
 
 - ``noise``: the load cells' noise and offset σ times {0, 1, 3, 10} (``noise_scale``);
-- ``drift``: the cells' offset drifting linearly after the tare at {0, 0.003, 0.01, 0.03} N/s
-  (``bias_drift``);
+- ``drift``: the cells' offset drifting linearly after the tare at {0, 0.0003, 0.001, 0.003,
+  0.01, 0.03} N/s (``bias_drift``; fault levels, not a data-sheet figure);
 - ``threshold``: the force above which a finger counts as in contact, {0.05, 0.1, 0.2, 0.4} N
   (``contact_threshold``);
 - ``dropout``: a share {0, 5, 20 %} of the cells' readings lost, the last one delivered again
@@ -110,7 +110,13 @@ def _field(name: str) -> Callable[[TrialConfig, float], TrialConfig]:
 #: The factors, in the table's order: name, axis label, levels, default level, what a level sets.
 _FACTOR_TABLE = (
     ("noise", "load-cell noise and offset σ (× Nano17)", (0, 1, 3, 10), 1, "noise_scale"),
-    ("drift", "offset drift after the tare (N/s)", (0, 0.003, 0.01, 0.03), 0, "bias_drift"),
+    (
+        "drift",
+        "offset drift after the tare (N/s)",
+        (0, 3e-4, 1e-3, 3e-3, 1e-2, 3e-2),
+        0,
+        "bias_drift",
+    ),
     ("threshold", "contact threshold (N)", (0.05, 0.1, 0.2, 0.4), 0.1, "contact_threshold"),
     ("dropout", "share of readings lost", (0, 0.05, 0.2), 0, "dropout"),
     ("friction", "pad friction μ", (0.4, 0.7, 1.0), 1.0, "friction"),
