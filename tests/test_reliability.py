@@ -17,6 +17,7 @@ objects (short timeouts); ``-m slow`` runs 500 of them.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -385,11 +386,12 @@ def test_a_run_leaves_no_temporary_files(tmp_path, monkeypatch):
 
 # -- soak -------------------------------------------------------------------------------------
 
-#: Every (object, contact count, law) once, 30 configurations; held and free objects alternate
-#: every 6, so every pair of the four factors (hold included) occurs too. Closing dominates a
-#: trial's time here (max_ticks is small), three-contact closings the most.
+#: 15 configurations in which every pair of the four factors occurs (every object with every
+#: law, every law held and free, ...): i mod 3, i mod 2 and i mod 5 run through all their pairs
+#: (15 = 3 x 5 >= 2 x 5), and hold flips for i = 5..9. A trial's time here is mostly its
+#: placement (max_ticks is small); the slow soak runs the full product.
 SOAK_FACTORS = [
-    (sorted(OBJECTS)[i % 3], 2 + i % 2, sorted(LAWS)[i % 5], (i // 6) % 2 == 0) for i in range(30)
+    (sorted(OBJECTS)[i % 3], 2 + i % 2, sorted(LAWS)[i % 5], (i // 5) % 2 == 0) for i in range(15)
 ]
 SOAK_CONFIGS = [
     TrialConfig(object=obj, contacts=contacts, law=law, hold_object=held, max_ticks=12)
@@ -441,16 +443,19 @@ def test_soak_covers_every_factor():
     objects, contacts, laws, held = (set(f) for f in zip(*SOAK_FACTORS, strict=True))
     assert objects == set(OBJECTS) and contacts == {2, 3}
     assert laws == set(LAWS) and held == {True, False}
-    assert len({(o, c, law) for o, c, law, _ in SOAK_FACTORS}) == 30
-    for a, b in [(0, 3), (1, 3), (2, 3)]:
-        assert len({(f[a], f[b]) for f in SOAK_FACTORS}) == 2 * len({f[a] for f in SOAK_FACTORS})
+    for a, b in itertools.combinations(range(4), 2):
+        pairs = {(f[a], f[b]) for f in SOAK_FACTORS}
+        assert len(pairs) == len({f[a] for f in SOAK_FACTORS}) * len({f[b] for f in SOAK_FACTORS})
 
 
 def test_soak_every_object_contact_count_law_and_hold(tmp_path):
-    records = _soak(tmp_path, SOAK_CONFIGS, seeds=1, base=7)
-    assert len(records) == len(SOAK_CONFIGS) == 30
+    # Base seed 3 keeps this near 20 s: placing a two-contact start on the squirt bottle takes
+    # from 0.3 s to a minute depending on the seed (rejection sampling of the pre-grasp); the
+    # slow soak takes its seeds as they come.
+    records = _soak(tmp_path, SOAK_CONFIGS, seeds=1, base=3)
+    assert len(records) == len(SOAK_CONFIGS) == 15
     # The same seed alone in this process gives the same record as in the batch.
-    for config, record in list(zip(SOAK_CONFIGS, records, strict=True))[::10]:
+    for config, record in list(zip(SOAK_CONFIGS, records, strict=True))[::5]:
         alone = record_files.run_one(config, record["seed"])
         assert _without_wall(json.loads(json.dumps(alone))) == _without_wall(record)
 
