@@ -93,3 +93,59 @@ def test_three_contact_grouping_and_shape_operators_in_grasp_units():
     # positions divided by the grasp size, so dn = S dr needs S times it
     np.testing.assert_allclose(grasp.physical.shape_operators, operators * 0.1)
     assert grasp_contacts(positions, normals, [1, 0, 1], 3, 0.1) is None
+
+
+def _slide(memory, centre, radius, angles, active=(True, False, False), inward=False):
+    """Slide finger 0 along a great circle of a sphere about ``centre``."""
+    for angle in angles:
+        p, n = _on_sphere(angle, radius)
+        n = -n if inward else n
+        memory.update(_sensed([centre + p] * 3, [n] * 3, list(active)))
+
+
+def test_curvature_estimate_counts_only_steps_of_a_tracked_contact():
+    """Only a contact sensed on this tick and the last one contributes a step: the first touch
+    (from nothing), a re-touch after a loss (a jump, not a slide) and a lost finger's stale
+    reading must not enter the estimate. The sphere is off the origin, so a jump from the
+    initial zeros would not look like a step on it (about the origin it would: Δn ∥ Δr)."""
+    centre = np.array([0.3, -0.2, 0.1])
+    radius = 0.05
+    memory = ContactMemory(3, lost_ticks=8)
+    _slide(memory, centre, radius, 0.04 * np.arange(30))  # 2 mm per tick
+    along = np.array([[-np.sin(1.16), np.cos(1.16), 0.0]])
+    kappa = memory.curvature_along(np.array([0]), along)[0]
+    assert kappa == pytest.approx(1 / radius, rel=0.05)
+    # a lost tick: the cell reports zeros for the lost finger; its memory is unchanged
+    memory.update(_sensed(np.zeros((3, 3)), np.tile([0, 0, 1.0], (3, 1)), [False] * 3))
+    assert memory.curvature_along(np.array([0]), along)[0] == kappa
+    # re-touch 5 cm away on a flat face (normal unchanged): a jump, not counted
+    memory.update(_sensed([centre + np.array([0.0, 0.2, 0.0])] * 3, [[0, 1.0, 0]] * 3, [True] * 3))
+    assert memory.curvature_along(np.array([0]), along)[0] == kappa
+    assert memory.curvature_along(np.array([1]), along)[0] == 0.0  # first touch of finger 1
+
+
+def test_curvature_estimate_direction_scale_threshold_and_sign():
+    """κ along a direction does not depend on its length (rows normalised one by one); steps
+    below CURVATURE_MIN_STEP (RMS) leave a direction unexplored; a surface that turns against
+    the motion (concave, seen from outside) gives 0, not a negative curvature."""
+    centre = np.array([0.3, -0.2, 0.1])
+    memory = ContactMemory(3, lost_ticks=8)
+    # fingers 0 and 1 slide on spheres of 5 and 10 cm
+    for k in range(30):
+        p0, n0 = _on_sphere(0.04 * k, 0.05)
+        p1, n1 = _on_sphere(0.02 * k, 0.10)
+        memory.update(_sensed([centre + p0, centre + p1, p1], [n0, n1, n1], [True, True, False]))
+    along = np.array([[-np.sin(1.16), np.cos(1.16), 0.0], [-np.sin(0.58), np.cos(0.58), 0.0]])
+    unit = memory.curvature_along(np.array([0, 1]), along)
+    np.testing.assert_allclose(unit, [20.0, 10.0], rtol=0.05)
+    scaled = memory.curvature_along(np.array([0, 1]), along * np.array([[0.01], [7.0]]))
+    np.testing.assert_allclose(scaled, unit, rtol=1e-12)
+    # 30 µm per tick (RMS of the forgetting-weighted steps ~1.3e-4 m < 3e-4 m): unexplored
+    tiny = ContactMemory(3, lost_ticks=8)
+    _slide(tiny, centre, 0.05, 6e-4 * np.arange(30))
+    direction = np.array([[-np.sin(0.017), np.cos(0.017), 0.0]])
+    assert tiny.curvature_along(np.array([0]), direction)[0] == 0.0
+    # the inside of a sphere: the normal turns against the step; κ is clipped at 0
+    concave = ContactMemory(3, lost_ticks=8)
+    _slide(concave, centre, 0.05, 0.04 * np.arange(30), inward=True)
+    assert concave.curvature_along(np.array([0]), along[:1])[0] == 0.0

@@ -14,8 +14,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from graspsim.ground_truth import collisions, object_axis, true_contacts
+from graspsim.ground_truth import Collisions, collisions, object_axis, true_contacts
 from graspsim.kinematics import RobotKinematics
+from graspsim.load_cells import FingertipLoadCells
 from graspsim.posing import palm_over_object, place_palm
 from graspsim.scene import SceneConfig, build_scene
 from graspsim.trial.outcome import OUTCOMES, Outcome, check_stop, check_unstable
@@ -30,26 +31,28 @@ def _swap(data: mujoco.MjData, c: int) -> None:
 
 @pytest.fixture(scope="module")
 def gripping():
-    """The hand closed on the towel roll until all three pads press on it (real contacts)."""
+    """F1 and F3 closed on the towel roll until their pads press on it (real contacts), F2 left
+    open (touching nothing); the fingertip load cells tared before the close."""
     scene = build_scene(SceneConfig(object="towel_roll"))
     kinematics = RobotKinematics()
     assert place_palm(scene, kinematics, palm_over_object(scene, kinematics, 0.05)) < 1e-4
     model, data = scene.model, scene.data
-    data.ctrl[scene.robot.hand_actuators] = [0.0, 1.0, 1.0, 1.0]
+    cells = FingertipLoadCells(model, scene.robot)
+    cells.tare(data)
+    data.ctrl[scene.robot.hand_actuators] = [0.0, 1.0, 0.0, 1.0]
     for _ in range(round(1.5 / model.opt.timestep)):
         mujoco.mj_step(model, data)
     mujoco.mj_forward(model, data)
-    return scene
+    return scene, cells
 
 
 def test_true_contacts_do_not_depend_on_the_contact_order(gripping):
-    scene = gripping
+    scene, _ = gripping
     data = scene.data
     before = true_contacts(scene)
-    # the fixture must give pad contacts of both orders' kind to mean anything: every finger
-    # touches with a normal force of a few newtons (>> the 1e-9 weight floor)
-    assert before.touching.all()
-    assert np.all(np.linalg.norm(before.forces, axis=1) > 0.1)
+    # F1 and F3 touch with a few newtons (>> the 1e-9 weight floor), F2 touches nothing
+    assert before.touching.tolist() == [True, False, True]
+    assert np.all(np.linalg.norm(before.forces[[0, 2]], axis=1) > 0.1)
     pads = [
         c
         for c in range(data.ncon)
@@ -70,13 +73,39 @@ def test_true_contacts_do_not_depend_on_the_contact_order(gripping):
     np.testing.assert_allclose(after.forces, before.forces, atol=1e-12)
     # and what they say is physical: the normal points out of the object towards the pad, and
     # the object pushes the pad outwards (force along the outward normal)
-    for k in range(3):
+    for k in (0, 2):
         assert before.forces[k] @ before.normals[k] > 0.0
     # the object's major axis: its body z (the roll stands upright, tilted a little by the squeeze)
     axis = np.zeros(3)
     mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, 1.0]), data.xquat[scene.object_body])
     np.testing.assert_allclose(object_axis(scene), axis, atol=1e-12)
     assert axis[2] > 0.99
+
+
+def test_true_contacts_agree_with_the_load_cells_and_the_pads(gripping):
+    """An independent measurement of the same forces: the tared, weight-compensated fingertip
+    cells read the wrench the object applies to each tip (measured agreement 1e-4 N on presses of
+    14 N; tolerance 1e-3 N, far below the tip's weight of 0.12 N that the cells compensate). The force-weighted
+    contact point lies at the pad (12 mm sphere) within 4 mm: the soft contact's penetration and
+    the averaging of the several contact points a faceted mesh gives (measured 2.3 mm inside);
+    a point from a wrong weighting or sum is off by centimetres. The normal is a unit vector
+    pointing from it towards the pad's centre (measured 0°, within 5°), and a finger touching nothing
+    reports zeros."""
+    scene, cells = gripping
+    data = scene.data
+    truth = true_contacts(scene)
+    measured = cells.contact_wrench_world(data)[:, :3]
+    for k in (0, 2):
+        np.testing.assert_allclose(truth.forces[k], measured[k], atol=1e-3)
+    np.testing.assert_allclose(np.linalg.norm(truth.normals[[0, 2]], axis=1), 1.0, atol=1e-12)
+    pads = data.geom_xpos[scene.robot.tip_geoms]
+    radius = scene.model.geom_size[scene.robot.tip_geoms[0], 0]
+    for k in (0, 2):
+        offset = pads[k] - truth.positions[k]
+        assert abs(np.linalg.norm(offset) - radius) < 4e-3
+        assert offset @ truth.normals[k] > np.cos(np.radians(5.0)) * np.linalg.norm(offset)
+    assert not truth.positions[1].any() and not truth.normals[1].any()
+    assert not truth.forces[1].any()
 
 
 def _first_geom(scene, mask) -> int:
@@ -87,10 +116,17 @@ def _first_geom(scene, mask) -> int:
 def test_collisions_name_the_culprits_in_either_order(gripping, swapped):
     """A link (not a pad) on the object is a palm collision, named; any robot geom (pads included)
     on the table or floor is a table collision; pads on the object are neither."""
-    scene = gripping
+    scene, _ = gripping
     model, data = scene.model, scene.data
-    assert collisions(scene) == collisions(scene).__class__(False, False)  # pads only: no stop
-    assert check_stop(scene) is None
+    saved_geom, saved_frame = data.contact.geom.copy(), data.contact.frame.copy()
+    try:
+        if swapped:  # the pads' real contacts in the other order: still no stop
+            for c in range(data.ncon):
+                _swap(data, c)
+        assert collisions(scene) == Collisions(False, False)
+        assert check_stop(scene) is None
+    finally:
+        data.contact.geom[:], data.contact.frame[:] = saved_geom, saved_frame
     link = scene.robot.robot_geom_mask & ~scene.robot.tip_geom_mask
     link_geom = _first_geom(scene, link)
     object_geom = int(scene.object_geoms[0])
@@ -120,34 +156,51 @@ def test_collisions_name_the_culprits_in_either_order(gripping, swapped):
         assert hits.palm_object and hits.robot_table
         names = sorted({model.geom(link_geom).name, model.geom(pad_geom).name})
         assert hits.culprits == tuple(names)
-        assert check_stop(scene).outcome == Outcome.PALM_COLLISION
+        stop = check_stop(scene)
+        assert stop.outcome == Outcome.PALM_COLLISION and stop.reason == ", ".join(names)
         # the object on the table is no robot contact at all
         pair = (object_geom, table_geom)
         data.contact.geom[0] = pair[::-1] if swapped else pair
         data.contact.geom[1] = saved[1]
-        assert not collisions(scene).robot_table
+        hits = collisions(scene)
+        assert not hits.robot_table and not hits.palm_object and hits.culprits == ()
     finally:
         data.contact.geom[:] = saved
+    # no contact at all
+    ncon = data.ncon
+    data.ncon = 0
+    try:
+        assert collisions(scene) == Collisions(False, False)
+        assert true_contacts(scene).touching.tolist() == [False] * 3
+    finally:
+        data.ncon = ncon
 
 
 def test_the_unstable_check_names_the_warning_and_finds_nan(gripping):
-    scene = gripping
+    scene, _ = gripping
     data = scene.data
     assert check_unstable(data) is None
     warning = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    other = int(mujoco.mjtWarning.mjWARN_CONTACTFULL)
     data.warning[warning].number = 1
     try:
         stop = check_unstable(data)
-        assert stop.outcome == Outcome.UNSTABLE and "mjWARN_BADQACC" in stop.reason
+        assert stop.outcome == Outcome.UNSTABLE and stop.reason == "MuJoCo warning: mjWARN_BADQACC"
+        data.warning[other].number = 2
+        first, second = sorted([warning, other])  # in the enum's order
+        names = [mujoco.mjtWarning(first).name, mujoco.mjtWarning(second).name]
+        assert check_unstable(data).reason == "MuJoCo warning: " + ", ".join(names)
         assert check_stop(scene).outcome == Outcome.UNSTABLE  # instability before collisions
     finally:
         data.warning[warning].number = 0
+        data.warning[other].number = 0
     for field in ("qpos", "qvel"):
         array = getattr(data, field)
         kept = array[0]
         array[0] = np.nan
         try:
-            assert check_unstable(data).reason == "NaN in the state", field
+            stop = check_unstable(data)
+            assert stop.outcome == Outcome.UNSTABLE and stop.reason == "NaN in the state", field
         finally:
             array[0] = kept
     assert check_unstable(data) is None
