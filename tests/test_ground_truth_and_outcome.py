@@ -84,13 +84,13 @@ def test_true_contacts_do_not_depend_on_the_contact_order(gripping):
 
 def test_true_contacts_agree_with_the_load_cells_and_the_pads(gripping):
     """An independent measurement of the same forces: the tared, weight-compensated fingertip
-    cells read the wrench the object applies to each tip (measured agreement 1e-4 N on presses of
-    14 N; tolerance 1e-3 N, far below the tip's weight of 0.12 N that the cells compensate). The force-weighted
-    contact point lies at the pad (12 mm sphere) within 4 mm: the soft contact's penetration and
-    the averaging of the several contact points a faceted mesh gives (measured 2.3 mm inside);
-    a point from a wrong weighting or sum is off by centimetres. The normal is a unit vector
-    pointing from it towards the pad's centre (measured 0°, within 5°), and a finger touching nothing
-    reports zeros."""
+    cells read the wrench the object applies to each tip (measured agreement 1e-4 N on presses
+    of 14 N; tolerance 1e-3 N, far below the tip's weight of 0.12 N that the cells compensate).
+    The force-weighted contact point lies at the pad (12 mm sphere) within 4 mm: the soft
+    contact's penetration and the averaging of the several contact points a faceted mesh gives
+    (measured 2.3 mm inside); a point from a wrong weighting or sum is off by centimetres. The
+    normal is a unit vector pointing from it towards the pad's centre (measured 0°, within 5°),
+    and a finger touching nothing reports zeros."""
     scene, cells = gripping
     data = scene.data
     truth = true_contacts(scene)
