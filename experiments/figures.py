@@ -78,9 +78,15 @@ def orientation_plot(summary: dict) -> Figure:
         axis.set_xlabel("orientation (rad)")
     axes[0].set_ylabel("trials")
     axes[0].yaxis.set_major_locator(MaxNLocator(integer=True))
-    missing = max(orientation["missing_initial"], orientation["missing_final"])
-    note = f" ({missing} without an orientation)" if missing else ""
-    figure.suptitle(f"{_title(summary)}: {_trials(summary['trials'])}{note}")
+    notes = [
+        f"{count} without {which} orientation"
+        for count, which in (
+            (orientation["missing_initial"], "a start"),
+            (orientation["missing_final"], "a final"),
+        )
+        if count
+    ]
+    figure.suptitle(f"{_title(summary)}: {', '.join([_trials(summary['trials']), *notes])}")
     figure.tight_layout()
     return figure
 
@@ -99,10 +105,11 @@ def residuals_plot(summary: dict, records: list[dict]) -> Figure:
             axis.plot(np.arange(1, values.size + 1), values, color="tab:blue")
             axis.set_xscale("log")
             axis.set_xlim(1, max(values.size, 2))
+            axis.set_xlabel("controller step (log scale)")
         else:
             axis.text(0.5, 0.5, "no converged trials", ha="center", transform=axis.transAxes)
+            axis.set_xlabel("controller step")
         axis.set_title(label)
-        axis.set_xlabel("controller step (log scale)")
         axis.set_ylim(bottom=0)
     axes[0].set_ylabel("mean over converged trials")
     figure.suptitle(

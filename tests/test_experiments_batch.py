@@ -412,7 +412,9 @@ def test_figures_say_what_they_count_and_spread_the_first_steps():
     titles = [axis.get_title() for axis in figure.axes]
     assert titles[0] == "(a) before: 3 trials"
     assert titles[1] == "(b) after: 3 trials, 3 converged"
-    assert "4 trials (1 without an orientation)" in figure.get_suptitle()
+    assert figure.get_suptitle().endswith(
+        ": 4 trials, 1 without a start orientation, 1 without a final orientation"
+    )
     figure = residuals_plot(summary, records)
     assert [axis.get_xscale() for axis in figure.axes] == ["log", "log"]
     assert "3 converged trials" in figure.get_suptitle()
