@@ -18,8 +18,9 @@ Files in the output folder:
   corrupt one, and a write that fails (a full disk) is cut back to the last whole line before
   the run stops (one error line, exit code 2). A seed can appear twice: a crash record, then
   its re-run; the last record of a seed counts.
-- ``run.json``: the trial configuration of the run; ``--resume`` refuses a different one, and
-  refuses a log whose ``run.json`` is missing (its configuration cannot be checked).
+- ``run.json``: the trial configuration and the base seed of the run; ``--resume`` refuses a
+  different one (a different ``--trials`` is fine: the run grows or shrinks), and refuses a log
+  whose ``run.json`` is missing (its configuration cannot be checked).
 - ``summary.json``: outcome counts, orientation histograms, convergence statistics, force-closure
   and lift rates, computed from the records of the planned seeds sorted by seed. It holds nothing
   nondeterministic (no wall times), so a resumed run ends with the same file as an uninterrupted
@@ -72,9 +73,9 @@ from graspsim.trial import TrialConfig
 __all__ = ["BatchError", "main", "run_batch", "write_atomically", "write_json"]
 
 
-def _prepare(out: Path, config_json: dict, resume: bool) -> list[dict]:
+def _prepare(out: Path, config_json: dict, seed: int, resume: bool) -> list[dict]:
     """Check the output folder (its log already open and locked), return the records already
-    there (resume) or []; write ``run.json``."""
+    there (resume) or []; write ``run.json`` (the configuration and the base seed)."""
     records_path = out / RECORDS
     if records_path.stat().st_size and not resume:
         raise BatchError(
@@ -106,6 +107,11 @@ def _prepare(out: Path, config_json: dict, resume: bool) -> list[dict]:
                 f"--resume: {out} holds a run with a different configuration "
                 f"({', '.join(changed)}); choose another --out"
             )
+        if previous.get("seed", seed) != seed:  # (a run.json of before the seed was kept: any)
+            raise BatchError(
+                f"--resume: {out} holds a run with base seed {previous['seed']}, not {seed}; "
+                "choose another --out"
+            )
     for record in records:
         for key in ("object", "contacts", "law", "avoidance"):
             if key in record and record[key] != config_json[key]:
@@ -114,7 +120,7 @@ def _prepare(out: Path, config_json: dict, resume: bool) -> list[dict]:
                     f"not {config_json[key]!r}; choose another --out"
                 )
     try:
-        write_json(run_path, {"config": config_json})
+        write_json(run_path, {"config": config_json, "seed": seed})
     except OSError as error:
         raise BatchError(f"cannot write in --out {out}: {error.strerror or error}") from None
     return records
@@ -186,7 +192,7 @@ def run_batch(
         raise BatchError(f"cannot write in --out {out}: {error.strerror or error}") from None
     log_path = out / RECORDS
     with RecordLog(log_path) as log:
-        records = _prepare(out, _config_json(config), resume)
+        records = _prepare(out, _config_json(config), experiment.seed, resume)
         last = latest(records)
         todo = [seed for seed in planned if _to_run(last.get(seed), rerun)]
         trace_dir = _trace_dir(out) if rerun else None

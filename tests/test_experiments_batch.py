@@ -140,6 +140,18 @@ def test_a_no_op_resume_keeps_the_timing(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "timing.json").read_text())["trials_this_session"] == 1
 
 
+def test_resume_refuses_another_base_seed(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
+    before = (tmp_path / "trials.jsonl").read_text()
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_info:
+        towel_roll.main(["--trials", "2", "--out", str(tmp_path), "--resume", "--seed", "1", *FAST])
+    assert exit_info.value.code == 2
+    assert "base seed 0, not 1" in _one_error_line(capsys)
+    assert (tmp_path / "trials.jsonl").read_text() == before
+
+
 def test_resume_refuses_another_configuration(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
     assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
