@@ -42,12 +42,13 @@ def _held_motion(noslip: bool) -> tuple[float, float]:
     with lift_physics(model):
         if not noslip:
             model.opt.noslip_iterations = saved
-        assert grip(robot, 1.5, force) == ""
+        assert grip(robot, 1.5, force, follow_load=False) == ""
         scene.hold_object(False)
-        assert grip(robot, CLEARANCE / 0.05, force, np.array([0.0, 0.0, 0.05])) == ""
-        assert grip(robot, SETTLE_S, force) == ""
+        up = np.array([0.0, 0.0, 0.05])
+        assert grip(robot, CLEARANCE / 0.05, force, up, follow_load=False) == ""
+        assert grip(robot, SETTLE_S, force, follow_load=False) == ""
         before, on_object = pose_in_palm(scene), contacts_on_object(scene)
-        assert grip(robot, HOLD_S, force) == ""
+        assert grip(robot, HOLD_S, force, follow_load=False) == ""
         shift, _ = relative_motion(before, pose_in_palm(scene))
         slid = contact_slip(on_object, contacts_on_object(scene))
     assert model.opt.noslip_iterations == saved  # restored for the next trial of the process

@@ -3,10 +3,11 @@
 The robot squeezes, the hold weld is released, the arm lifts and holds, all through
 :meth:`TrialRobot.track` on the sensed contacts with a grip (:func:`graspsim.trial.robot.
 grip_speeds`): the normal admittance regulates the grasp's total pressing force in the
-balanced pattern of :func:`squeeze_shares`, so the fingers squeeze the object without pushing it
-through the hand. Per-finger regulation at 6 N each had no equilibrium for two contacts (F1 and
-F2 at 6 N each against F3 at 6 N): the fingers carried the object through the hand at up to the
-admittance's 1 cm/s, which the test counted as slip (3 of the 52 converged towel-roll grasps of
+balanced pattern of :func:`squeeze_shares`, so the fingers squeeze the object without pushing
+it through the hand, at a force that follows the sensed load (``LIFT_SLIP_MARGIN``).
+Per-finger regulation at 6 N each had no equilibrium for two contacts (F1 and F2 at 6 N each
+against F3 at 6 N): the fingers carried the object through the hand at up to the admittance's
+1 cm/s, which the test counted as slip (3 of the 52 converged towel-roll grasps of
 ``python -m experiments.towel_roll``).
 
 For the record (ground truth, measurement only): the motion of the object relative to the palm
@@ -24,6 +25,7 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
+from graspsim.contact_sensing import SensedContacts
 from graspsim.grasp_contacts import FINGER_GROUPS
 from graspsim.ground_truth import true_contacts
 from graspsim.robot_index import FINGERS
@@ -41,6 +43,15 @@ LIFT_SPEED = 0.05
 LIFT_HOLD_S = 2.0
 LIFT_MAX_SLIP_M = 0.01
 LIFT_MAX_SLIP_RAD = np.radians(10.0)
+#: The grip follows the load (beyond the paper; a human grip's slip margin): the squeeze per
+#: virtual finger is at least LIFT_SLIP_MARGIN times what Coulomb friction needs to carry the
+#: load the fingertips sense, μ Σ N_i >= margin |Σ_i f_i| with Σ N_i = contacts × squeeze (the
+#: net sensed force is the object's weight and inertia once it hangs in the hand; μ is the
+#: pads' friction, the robot's own model), at most LIFT_MAX_SQUEEZE (the fingers' reach: their
+#: 1.5 N·m servos at about 0.12 m). The towel roll (0.2 kg) never needs more than
+#: LIFT_SQUEEZE_FORCE, the 0.8 kg detergent bottle about 12 N.
+LIFT_SLIP_MARGIN = 3.0
+LIFT_MAX_SQUEEZE = 12.0
 #: The lift test adds MuJoCo's no-slip solver pass (``noslip_iterations``) to the scene's
 #: physics: a held grasp should stick as Coulomb friction would, where the regularised friction
 #: of the main solver lets a tangential load well inside the cone creep
@@ -94,14 +105,31 @@ def squeeze_shares(active: np.ndarray, contacts: int, force: float) -> np.ndarra
     return shares
 
 
-def grip(robot: TrialRobot, seconds: float, force: float, carry: np.ndarray | None = None) -> str:
-    """Hold the grasp for ``seconds`` with the grip at ``force`` per virtual finger, the contacts
+def load_force(sensed: SensedContacts, contacts: int, mu: float, floor: float) -> float:
+    """The squeeze per virtual finger the sensed load asks for (``LIFT_SLIP_MARGIN``), at least
+    ``floor`` and at most ``LIFT_MAX_SQUEEZE`` (or ``floor`` if that is larger)."""
+    load = float(np.linalg.norm(sensed.force_world[sensed.active].sum(axis=0)))
+    need = min(LIFT_SLIP_MARGIN * load / (mu * contacts), LIFT_MAX_SQUEEZE)
+    return max(floor, need)
+
+
+def grip(
+    robot: TrialRobot,
+    seconds: float,
+    force: float,
+    carry: np.ndarray | None = None,
+    follow_load: bool = True,
+) -> str:
+    """Hold the grasp for ``seconds`` with the grip at ``force`` per virtual finger (raised to
+    what the sensed load asks for, :func:`load_force`, with ``follow_load``), the contacts
     carried at the world velocity ``carry``; returns the reason of an instability ("" if none)."""
     zero = np.zeros((len(FINGERS), 3))
     contacts = robot.config.contacts
+    mu = float(robot.model.geom_friction[robot.scene.robot.tip_geoms[0]][0])
     for _ in range(round(seconds / robot.dt)):
         sensed = robot.sensor.read(robot.data)
-        squeeze = squeeze_shares(sensed.active, contacts, force)
+        squeeze_force = load_force(sensed, contacts, mu, force) if follow_load else force
+        squeeze = squeeze_shares(sensed.active, contacts, squeeze_force)
         robot.track(sensed, zero, squeeze=squeeze, carry=carry)
         robot.step()
         stop = check_unstable(robot.data)
