@@ -16,8 +16,10 @@ from experiments.cli import (
     StoreExplicit,
     add_avoidance_argument,
     add_config_arguments,
+    add_executor_arguments,
     add_max_ticks_argument,
     add_workers_argument,
+    executor_from_args,
     non_negative_int,
     output_path,
     positive_int,
@@ -50,6 +52,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_h
         help=f"grasp control law (default {DEFAULT_LAW}, eq. 25, the paper's experiments)",
     )
     add_workers_argument(parser)
+    add_executor_arguments(parser)
     parser.add_argument(
         "--out",
         type=output_path,
@@ -131,6 +134,7 @@ def run_cli(parser: OneLineParser, args: argparse.Namespace, experiment: Experim
     out = args.out or Path("out") / experiment.name
     if experiment.trials > SEED_STRIDE:
         parser.error(f"argument --trials: at most {SEED_STRIDE} trials per run")
+    executor = executor_from_args(parser, args)
     try:
         summary = run_batch(
             experiment,
@@ -139,6 +143,7 @@ def run_cli(parser: OneLineParser, args: argparse.Namespace, experiment: Experim
             resume=args.resume,
             rerun=args.rerun,
             quiet=args.quiet,
+            executor=executor,
         )
     except BatchError as error:
         parser.error(str(error))

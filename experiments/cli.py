@@ -407,3 +407,42 @@ def check_law_params(law: str, params: dict) -> None:
                 f"law_params: {name} of the {law} law must be like its default {default!r}, "
                 f"got {value!r}"
             )
+
+
+#: The executors a batch command can run its trials on (``--executor``).
+EXECUTORS = ("process", "ray")
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--executor`` and ``--ray-address`` flags (:mod:`experiments.ray_executor`)."""
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="process",
+        help="where the trials run: 'process', a process pool on this machine (default), or "
+        "'ray', Ray tasks on a local Ray or on the cluster of --ray-address (the cluster extra: "
+        'pip install -e ".[cluster]"); the records and the summary are the same',
+    )
+    parser.add_argument(
+        "--ray-address",
+        metavar="ADDRESS",
+        default=None,
+        help="with --executor ray: the cluster to join (e.g. 'auto' on a node of it, or "
+        "'HOST:6379'; default the RAY_ADDRESS variable, else a local Ray on --workers CPUs)",
+    )
+
+
+def executor_from_args(parser: OneLineParser, args: argparse.Namespace):
+    """The trial runner ``--executor`` names (None: the default process pool); one error line
+    and exit code 2 for ``--executor ray`` without Ray, or ``--ray-address`` without it."""
+    if args.executor != "ray":
+        if args.ray_address is not None:
+            parser.error("argument --ray-address: only with --executor ray")
+        return None
+    from experiments.ray_executor import INSTALL_HINT, ray_runner
+
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        parser.error(f"argument --executor ray: {INSTALL_HINT}")
+    return ray_runner(args.ray_address)

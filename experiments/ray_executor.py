@@ -20,14 +20,13 @@ was running, and the records need it.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
 from pathlib import Path
 
-from experiments.records import BatchError, failure_record, run_one
+from experiments.records import BatchError, crash_record, run_one
 from graspsim.trial import TrialConfig
-
-CRASH_REASON = "the trial's worker process died (crash)"
 
 #: What ``--executor ray`` needs and how to get it: the one error line without Ray.
 INSTALL_HINT = 'Ray is not installed: pip install -e ".[cluster]"'
@@ -41,8 +40,10 @@ def _ray():
     return ray
 
 
-def _remote_trial(config: TrialConfig, seed: int, trace: str | None) -> dict:
-    return run_one(config, seed, trace)
+def ray_runner(address: str | None = None):
+    """A :class:`experiments.pool.TrialRunner` on Ray: :func:`run_trials_ray` joining
+    ``address`` (None: the ``RAY_ADDRESS`` variable, else a local Ray)."""
+    return functools.partial(run_trials_ray, address=address)
 
 
 def run_trials_ray(
@@ -52,13 +53,15 @@ def run_trials_ray(
     on_record: Callable[[dict], None],
     trace_dir: Path | None = None,
     address: str | None = None,
+    trial: Callable[[TrialConfig, int, str | None], dict] = run_one,
 ) -> None:
     """Run ``seeds`` as Ray tasks, calling ``on_record(record)`` on the driver as each finishes.
 
     ``address``: a Ray cluster to join (``"auto"``, ``"ray://host:10001"``, ``"host:6379"``);
     default the ``RAY_ADDRESS`` variable, else a local Ray with ``workers`` CPUs.
     ``workers`` is also the most trials in flight on a local Ray; a cluster runs as many as it
-    has CPUs for."""
+    has CPUs for. ``trial`` is what each task runs (:func:`experiments.records.run_one`; a
+    test passes one that crashes)."""
     if not seeds:
         return
     ray = _ray()
@@ -78,7 +81,7 @@ def run_trials_ray(
         except (ConnectionError, ValueError, RuntimeError) as error:
             where = address or "a local Ray"
             raise BatchError(f"--executor ray: cannot start or join {where}: {error}") from None
-    task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=False)(_remote_trial)
+    task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=False)(trial)
     crash = ray.exceptions.RayError
     flight: dict = {}
     try:
@@ -92,10 +95,10 @@ def run_trials_ray(
                 try:
                     record = ray.get(ref)
                 except crash as error:  # the worker died twice (or its node did)
-                    reason = CRASH_REASON
+                    detail = ""
                     if not isinstance(error, ray.exceptions.WorkerCrashedError):
-                        reason = f"{CRASH_REASON}: {type(error).__name__}"
-                    record = failure_record(config, seed, reason)
+                        detail = type(error).__name__
+                    record = crash_record(config, seed, detail)
                 on_record(record)
     except BaseException:
         for ref in flight:
