@@ -159,7 +159,11 @@ def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float,
     scale = 1.0 + z * z / trials
     centre = (share + z * z / (2 * trials)) / scale
     half = z / scale * math.sqrt(share * (1 - share) / trials + z * z / (4 * trials * trials))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # The bounds are exactly 0 and 1 when none or all succeed (rounding would put them a hair off,
+    # on the wrong side of the share).
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == trials else min(1.0, centre + half)
+    return low, high
 
 
 def level_name(level: float) -> str:
@@ -274,8 +278,8 @@ def write_figures(rows: list[dict], out: Path, law: str) -> list[Path]:
             line = sorted((r for r in ours if r["contacts"] == k), key=lambda r: r["level"])
             x = [levels.index(r["level"]) + offset for r in line]
             share = [_nan(r["converged_share"]) for r in line]
-            low = [v - _nan(r["ci_low"]) for v, r in zip(share, line, strict=True)]
-            high = [_nan(r["ci_high"]) - v for v, r in zip(share, line, strict=True)]
+            low = [max(0.0, v - _nan(r["ci_low"])) for v, r in zip(share, line, strict=True)]
+            high = [max(0.0, _nan(r["ci_high"]) - v) for v, r in zip(share, line, strict=True)]
             trials = "/".join(sorted({str(r["trials"]) for r in line}))
             axes.errorbar(
                 x,

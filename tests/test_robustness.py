@@ -213,6 +213,22 @@ def test_wilson_interval_against_hand_computed_values() -> None:
     # 0 of 2: centre = half = (z²/4) / (1 + z²/2), so (0, 2 z²/4 / (1 + z²/2)) = (0, 0.6576).
     assert robustness.wilson_interval(0, 2) == pytest.approx((0.0, 0.65762), abs=1e-5)
     assert all(math.isnan(v) for v in robustness.wilson_interval(0, 0))
+    # None or all: the bound on the share's side is the share itself, exactly.
+    for n in range(1, 60):
+        assert robustness.wilson_interval(0, n)[0] == 0.0
+        assert robustness.wilson_interval(n, n)[1] == 1.0
+
+
+def test_figure_of_all_and_none_converged(tmp_path) -> None:
+    rows = []
+    for level, converged in ((0.4, 10), (0.7, 0), (1.0, 7)):
+        low, high = robustness.wilson_interval(converged, 10)
+        rows.append(
+            {"factor": "friction", "level": level, "contacts": 2, "trials": 10,
+             "converged_share": converged / 10, "ci_low": low, "ci_high": high}
+        )  # fmt: skip
+    (path,) = robustness.write_figures(rows, tmp_path, "approx_null_space")
+    assert path.name == "robustness_friction.png" and path.stat().st_size > 10_000
 
 
 def test_rate_factor_keeps_the_time_budgets() -> None:
