@@ -22,16 +22,24 @@ N = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
 @pytest.mark.parametrize(
     ("pos", "nor", "shape", "match"),
     [
-        (np.zeros((2, 2)), N, None, r"positions must have shape \(k, 3\)"),
-        (R, N[:, :2], None, "normals must have the same shape"),
-        (R[:1], N[:1], None, "at least 2 contacts"),
-        (R, 2 * N, None, r"unit vectors .* length 2"),
-        (np.where(R == 0.1, np.nan, R), N, None, "positions contain NaN"),
-        (R, np.where(N == 1.0, np.nan, N), None, "normals contain NaN"),
-        (R, N, np.zeros((2, 3)), "shape_operators must have shape"),
-        (R, N, np.array([np.eye(3), [[0, 1, 0], [0, 0, 0], [0, 0, 0]]]), "symmetric"),
-        (R, N, np.full((2, 3, 3), np.inf), "shape_operators contain NaN"),
-        ("abc", N, None, "numeric"),
+        (np.zeros((2, 2)), N, None, r"^positions must have shape \(k, 3\)"),
+        (R, N[:, :2], None, r"^normals must have the same shape as positions \(2, 3\)"),
+        (R[:1], N[:1], None, r"^at least 2 contacts are required; got k = 1$"),
+        (R, 2 * N, None, r"unit vectors .* normal \(0,\) has length 2$"),
+        (R, N * [[1.0], [1.5]], None, r"normal \(1,\) has length 1.5$"),
+        (np.where(R == 0.1, np.nan, R), N, None, r"^positions contain NaN or inf$"),
+        (R, np.where(N == 1.0, np.nan, N), None, r"^normals contain NaN or inf$"),
+        (R, N, np.zeros((2, 3)), r"^shape_operators must have shape \(2, 3, 3\) "),
+        (
+            R,
+            N,
+            np.array([np.eye(3), [[0, 1, 0], [0, 0, 0], [0, 0, 0]]]),
+            "^shape_operators must be symmetric",
+        ),
+        (R, N, np.full((2, 3, 3), np.inf), r"^shape_operators contain NaN or inf$"),
+        ("abc", N, None, r"^positions must be a numeric array"),
+        (R, "abc", None, r"^normals must be a numeric array"),
+        (R, N, "abc", r"^shape_operators must be a numeric array"),
     ],
 )
 def test_contacts_validation(pos, nor, shape, match):
@@ -40,8 +48,9 @@ def test_contacts_validation(pos, nor, shape, match):
 
 
 def test_contacts_renormalise_and_batch():
-    c = Contacts(R, N * (1 + 5e-7))
-    assert np.allclose(np.linalg.norm(c.normals, axis=-1), 1.0, atol=1e-15)
+    c = Contacts(R, N * (1 + 5e-7))  # within UNIT_TOL = 1e-6: accepted, renormalised exactly
+    assert np.abs(np.linalg.norm(c.normals, axis=-1) - 1.0).max() <= 2e-16
+    assert np.abs(Contacts(R, N * (1 - 5e-7)).normals - N).max() <= 2e-16
     b = Contacts(np.stack([R, R + 1]), np.stack([N, N]))
     assert b.batch_shape == (2,) and b.k == 2
 

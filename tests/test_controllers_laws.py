@@ -344,10 +344,23 @@ def test_strict_projector_at_exact_antipodal_opposition_and_its_cutoff():
     np.testing.assert_allclose(
         LAWS["approx_null_space"](c, damping=0.0), LAWS["force"](c) + y, atol=1e-12
     )
-    tilted = near_antipodal(0.3)
-    identity = LAWS["approx_null_space"](tilted, damping=0.0, rcond=1.0)
-    np.testing.assert_allclose(identity, LAWS["force"](tilted) + LAWS["moment"](tilted))
-    assert not np.allclose(LAWS["approx_null_space"](tilted, damping=0.0), identity)
+    for generic in [near_antipodal(0.3), *cases(6, seed=9)]:
+        identity = LAWS["approx_null_space"](generic, damping=0.0, rcond=1.0)
+        moment = LAWS["moment"](generic)
+        np.testing.assert_allclose(identity, LAWS["force"](generic) + moment, atol=1e-15)
+        strict = ns_projector_apply(generic.normals, moment, damping=0.0)
+        assert not np.allclose(strict, moment), "the projector must act at the default cut"
+        # rcond = 1/3 keeps exactly the singular values above a third of the largest
+        a = generic.k * np.eye(3) - generic.normals.T @ generic.normals
+        w, u = np.linalg.eigh(a)
+        keep = w > w[-1] / 9.0
+        z = u[:, keep] @ ((u[:, keep].T @ moment.sum(0)) / w[keep])
+        expected = moment - (z - (generic.normals @ z)[:, None] * generic.normals)
+        np.testing.assert_allclose(
+            ns_projector_apply(generic.normals, moment, damping=0.0, rcond=1 / 3),
+            expected,
+            atol=1e-12,
+        )
 
 
 def test_common_tangent_frames_single_and_batched():
