@@ -81,7 +81,7 @@ def test_a_record_that_does_not_match_is_an_error_line_and_exit_1(run, tmp_path,
 def test_differences_skip_what_is_not_deterministic():
     stored = {"seed": 1, "ticks": 4, "wall_s": 0.5, "trace": "seed_1.rrd", "history": {"a": [1]}}
     new = {"seed": 1, "ticks": 4, "wall_s": 0.7, "history": {"a": [1]}}
-    assert set(NOT_COMPARED) == {"wall_s", "trace", "trace_error"}
+    assert set(NOT_COMPARED) == {"wall_s", "trace", "trace_error", "snapshot_error"}
     assert differences(new, stored) == []
     assert differences({**new, "history": {"a": [None]}}, stored) == ["history"]
     assert differences({**new, "ticks": 5}, stored) == ["ticks"]
