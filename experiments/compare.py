@@ -1,6 +1,7 @@
 """The control laws side by side on the paper's experiments, on the same seeds.
 
     python -m experiments.compare [--trials 10] [--workers W] [--out out/compare]
+        [--laws force,switching,approx_null_space,null_space] [--curvature oracle|estimated|both]
 
 Runs ``force`` (eq. 3), ``switching`` (eq. 18), ``approx_null_space`` (eq. 25, the paper's
 experiments) and ``null_space`` (eq. 7, which needs the object's curvature: "oracle curvature")
@@ -9,6 +10,11 @@ writes OUT/compare.md and OUT/compare.json (outcomes, median ticks to convergenc
 residuals, Ferrari-Canny ε, lift rate). Each (experiment, law) pair is an ordinary batch in
 OUT/<experiment>/<law>/ (trials.jsonl, summary.json, figures), so ``--resume`` continues an
 interrupted comparison.
+
+``--curvature`` says where ``null_space`` gets its shape operators: the object's analytic ones
+("oracle", row ``null_space``), estimated from the sensed contacts ("estimated", row
+``null_space_estimated``, with the estimate's median relative error against the analytic
+operator under the table), or both rows (the default).
 """
 
 from __future__ import annotations
