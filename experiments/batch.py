@@ -130,23 +130,32 @@ def _config_json(config: TrialConfig) -> dict:
     return json.loads(json.dumps(finite(asdict(config))))
 
 
-def _to_run(record: dict | None, rerun: bool) -> bool:
-    """Whether a seed with this latest record (None: none) runs in this session."""
+def _to_run(record: dict | None, rerun: bool, snapshot_dir: Path | None = None) -> bool:
+    """Whether a seed with this latest record (None: none) runs in this session: a new seed, a
+    crash, a trace that failed (with ``rerun``), a picture missing or failed (with snapshots)."""
     if record is None or is_crash(record):
         return True
+    if snapshot_dir is not None:
+        from experiments.snapshots import snapshot_path
+
+        if (
+            "snapshot_error" in record
+            or not snapshot_path(snapshot_dir, record["seed"], "final").exists()
+        ):
+            return True
     return rerun and "trace_error" in record
 
 
-def _trace_dir(out: Path) -> Path:
-    """``out/traces``, created and checked writable before any trial runs."""
-    trace_dir = out / "traces"
+def _output_dir(out: Path, name: str, what: str) -> Path:
+    """``out/name``, created and checked writable before any trial runs."""
+    folder = out / name
     try:
-        trace_dir.mkdir(exist_ok=True)
-        with tempfile.TemporaryFile(dir=trace_dir):
+        folder.mkdir(exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
             pass
     except OSError as error:
-        raise BatchError(f"cannot write traces in {trace_dir}: {error.strerror or error}") from None
-    return trace_dir
+        raise BatchError(f"cannot write {what} in {folder}: {error.strerror or error}") from None
+    return folder
 
 
 def _write_output(path: Path, write, log: Path) -> None:
@@ -171,14 +180,19 @@ def run_batch(
     quiet: bool = False,
     figures: bool = True,
     executor: TrialRunner | None = None,
+    snapshots: bool = False,
 ) -> dict:
     """Run (or finish, with ``resume``) ``experiment`` into ``out``; returns the summary.
 
     ``executor`` runs the trials (default :func:`experiments.pool.run_trials`, a process pool;
-    any :class:`experiments.pool.TrialRunner`). Raises BatchError for a bad experiment, a bad
-    output folder or a corrupt log before any trial runs; for a record or a file that cannot be
-    written (a full disk) after keeping every trial already written; and, after writing every
-    file, when ``rerun`` traces could not be written."""
+    any :class:`experiments.pool.TrialRunner`). ``snapshots``: each trial's start and final
+    grasp pictured in ``out/snapshots`` and a contact sheet of the final grasps,
+    ``out/contact_sheet.png`` (:mod:`experiments.snapshots`).
+
+    Raises BatchError for a bad experiment, a bad output folder or a corrupt log before any
+    trial runs; for a record or a file that cannot be written (a full disk) after keeping every
+    trial already written; and, after writing every file, when ``rerun`` traces could not be
+    written."""
     if experiment.trials > SEED_STRIDE:
         raise BatchError(f"at most {SEED_STRIDE} trials per run, not {experiment.trials}")
     out = Path(out)
@@ -194,8 +208,9 @@ def run_batch(
     with RecordLog(log_path) as log:
         records = _prepare(out, _config_json(config), experiment.seed, resume)
         last = latest(records)
-        todo = [seed for seed in planned if _to_run(last.get(seed), rerun)]
-        trace_dir = _trace_dir(out) if rerun else None
+        trace_dir = _output_dir(out, "traces", "traces") if rerun else None
+        snapshot_dir = _output_dir(out, "snapshots", "pictures") if snapshots else None
+        todo = [seed for seed in planned if _to_run(last.get(seed), rerun, snapshot_dir)]
         progress = Progress(
             experiment.name, experiment.trials, experiment.trials - len(todo), not quiet
         )
@@ -207,7 +222,7 @@ def run_batch(
             progress.add(record)
 
         try:
-            executor(config, todo, workers, keep, trace_dir)
+            executor(config, todo, workers, keep, trace_dir, snapshot_dir)
         finally:
             progress.close()
         wall = time.perf_counter() - start
@@ -237,6 +252,10 @@ def run_batch(
             _write_output(
                 out / "orientation.png", lambda: write_figures(summary, ordered, out), log_path
             )
+        if snapshot_dir is not None and any(snapshot_dir.glob("seed_*_final.png")):
+            from experiments.snapshots import CONTACT_SHEET, write_contact_sheet
+
+            _write_output(out / CONTACT_SHEET, lambda: write_contact_sheet(out), log_path)
     if rerun:
         failed = [r for r in ordered if "trace_error" in r]
         if failed:

@@ -64,6 +64,13 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_h
         help="also write a rerun trace per trial, OUT/traces/seed_<seed>.rrd (slower)",
     )
     parser.add_argument(
+        "--snapshots",
+        action="store_true",
+        help="also render each trial's start and final grasp offscreen, OUT/snapshots/seed_"
+        "<seed>_{start,final}.png, and a contact sheet of the final grasps, "
+        "OUT/contact_sheet.png (about 0.2 s CPU per trial)",
+    )
+    parser.add_argument(
         "--resume",
         action="store_true",
         help="continue the run in OUT: skip the seeds already in OUT/trials.jsonl (the "
@@ -144,6 +151,7 @@ def run_cli(parser: OneLineParser, args: argparse.Namespace, experiment: Experim
             rerun=args.rerun,
             quiet=args.quiet,
             executor=executor,
+            snapshots=args.snapshots,
         )
     except BatchError as error:
         parser.error(str(error))

@@ -30,10 +30,11 @@ from graspsim.trial import TrialConfig
 class TrialRunner(Protocol):
     """An executor of a batch's trials: :func:`run_trials` or another with its contract.
 
-    ``runner(config, seeds, workers, on_record, trace_dir)`` runs every seed of ``seeds`` once
-    with :func:`experiments.records.run_one` (``trace`` = ``trace_dir / f"seed_{seed}.rrd"`` when
-    ``trace_dir`` is given) on at most ``workers`` trials at a time, and calls
-    ``on_record(record)`` in the calling process, once per seed, as each finishes (in any order).
+    ``runner(config, seeds, workers, on_record, trace_dir, snapshot_dir)`` runs every seed of
+    ``seeds`` once with :func:`experiments.records.run_one` (``trace`` = ``trace_dir /
+    f"seed_{seed}.rrd"`` when ``trace_dir`` is given, ``snapshots`` = ``snapshot_dir``) on at
+    most ``workers`` trials at a time, and calls ``on_record(record)`` in the calling process,
+    once per seed, as each finishes (in any order).
     Faults: a trial that raises is already an ``unstable`` record (``run_one``); a trial whose
     worker process dies is run once more on its own, and if that worker dies too its record is
     :func:`experiments.records.crash_record` (retried by ``--resume``). Any exception, from
@@ -47,6 +48,7 @@ class TrialRunner(Protocol):
         workers: int,
         on_record: Callable[[dict], None],
         trace_dir: Path | None = None,
+        snapshot_dir: Path | None = None,
     ) -> None: ...
 
 
@@ -138,8 +140,10 @@ class _Pool:
             workers, mp_context=_context(), initializer=_worker_init, initargs=(os.getpid(),)
         )
 
-    def submit(self, config: TrialConfig, seed: int, trace: str | None):
-        return self.executor.submit(run_one, config, seed, trace)
+    def submit(
+        self, config: TrialConfig, seed: int, trace: str | None, snapshots: str | None = None
+    ):
+        return self.executor.submit(run_one, config, seed, trace, snapshots)
 
     def close(self) -> None:
         self.executor.shutdown(wait=True)
@@ -153,11 +157,11 @@ class _Pool:
             process.join(timeout=5)
 
 
-def _alone(config: TrialConfig, seed: int, trace: str | None) -> dict:
+def _alone(config: TrialConfig, seed: int, trace: str | None, snapshots: str | None = None) -> dict:
     """Re-run a trial whose pool broke in a fresh single process; a death there is its own."""
     pool = _Pool(1)
     try:
-        future = pool.submit(config, seed, trace)
+        future = pool.submit(config, seed, trace, snapshots)
         try:
             record = future.result()
         except BrokenProcessPool:
@@ -175,6 +179,7 @@ def run_trials(
     workers: int,
     on_record: Callable[[dict], None],
     trace_dir: Path | None = None,
+    snapshot_dir: Path | None = None,
 ) -> None:
     """Run ``seeds`` on ``workers`` processes, calling ``on_record(record)`` as each finishes
     (the :class:`TrialRunner` contract).
@@ -186,6 +191,7 @@ def run_trials(
     def trace(seed: int) -> str | None:
         return None if trace_dir is None else str(trace_dir / f"seed_{seed}.rrd")
 
+    snapshots = None if snapshot_dir is None else str(snapshot_dir)
     pending = list(reversed(seeds))
     while pending:
         pool = _Pool(min(workers, len(pending)))
@@ -196,7 +202,7 @@ def run_trials(
             while pending or flight:
                 while pending and len(flight) < workers and not (broken or broken_pool):
                     try:
-                        future = pool.submit(config, pending[-1], trace(pending[-1]))
+                        future = pool.submit(config, pending[-1], trace(pending[-1]), snapshots)
                     except BrokenProcessPool:  # a worker died before we heard of it
                         broken_pool = True
                         break
@@ -219,4 +225,4 @@ def run_trials(
             raise
         pool.close()
         for seed in sorted(broken):
-            on_record(_alone(config, seed, trace(seed)))
+            on_record(_alone(config, seed, trace(seed), snapshots))

@@ -52,8 +52,10 @@ def run_trials_ray(
     workers: int,
     on_record: Callable[[dict], None],
     trace_dir: Path | None = None,
+    snapshot_dir: Path | None = None,
+    *,
     address: str | None = None,
-    trial: Callable[[TrialConfig, int, str | None], dict] = run_one,
+    trial: Callable[..., dict] = run_one,
 ) -> None:
     """Run ``seeds`` as Ray tasks, calling ``on_record(record)`` on the driver as each finishes.
 
@@ -87,7 +89,8 @@ def run_trials_ray(
     try:
         for seed in seeds:
             trace = None if trace_dir is None else str(trace_dir / f"seed_{seed}.rrd")
-            flight[task.remote(config, seed, trace)] = seed
+            snapshots = None if snapshot_dir is None else str(snapshot_dir)
+            flight[task.remote(config, seed, trace, snapshots)] = seed
         while flight:
             done, _ = ray.wait(list(flight), num_returns=1)
             for ref in done:

@@ -74,11 +74,22 @@ def latest(records: Iterable[dict]) -> dict[int, dict]:
     return by_seed
 
 
-def run_one(config: TrialConfig, seed: int, trace: str | None = None) -> dict:
-    """One trial as a JSON-ready record; an exception becomes an ``unstable`` record."""
+def run_one(
+    config: TrialConfig, seed: int, trace: str | None = None, snapshots: str | None = None
+) -> dict:
+    """One trial as a JSON-ready record; an exception becomes an ``unstable`` record.
+
+    ``trace``: a rerun trace file (a failure is the record's ``trace_error``); ``snapshots``: a
+    folder for the trial's start and final pictures (:mod:`experiments.snapshots`; a failure is
+    the record's ``snapshot_error``)."""
     start = time.perf_counter()
+    observers = []
+    if snapshots is not None:
+        from experiments.snapshots import snapshot_observers
+
+        observers = snapshot_observers(snapshots)
     try:
-        record = run_trial(config, seed)
+        record = run_trial(config, seed, observers)
     except Exception as error:  # the batch goes on whatever one trial does
         where = traceback.extract_tb(error.__traceback__)[-1]
         reason = (
@@ -87,6 +98,10 @@ def run_one(config: TrialConfig, seed: int, trace: str | None = None) -> dict:
         )
         return failure_record(config, seed, reason, time.perf_counter() - start)
     result = finite(record.to_json(with_history=True))
+    if snapshots is not None:
+        from experiments.snapshots import save_snapshots
+
+        save_snapshots(observers, result, snapshots, config)
     if trace is not None:
         try:
             from graspsim.recording import write_trace

@@ -52,11 +52,11 @@ def test_ray_gives_the_pool_s_records_and_summary(local_ray, tmp_path):
     )
 
 
-def _dies_on_seed_1(config: TrialConfig, seed: int, trace: str | None) -> dict:
+def _dies_on_seed_1(config: TrialConfig, seed: int, trace: str | None, snapshots=None) -> dict:
     """A trial whose worker process dies (SIGKILL, as the OOM killer would) for seed 1."""
     if seed == 1:
         os.kill(os.getpid(), signal.SIGKILL)
-    return run_one(config, seed, trace)
+    return run_one(config, seed, trace, snapshots)
 
 
 def test_a_worker_that_dies_every_time_is_a_crash_record(local_ray):

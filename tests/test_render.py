@@ -353,3 +353,35 @@ def test_views_and_sizes_are_checked(home_scene):
         render.SnapshotObserver(view="nowhere")
     with pytest.raises(render.RenderError, match="offscreen buffer"):
         render.renderer_for(home_scene.model, width=4000, height=3000)
+
+
+def test_a_batch_with_snapshots_pictures_every_trial_and_resume_fills_gaps(tmp_path):
+    """``--snapshots`` on a batch command: two pictures per trial and the contact sheet, with
+    the records the same as without (pictures do not change a trial); a picture that went
+    missing is made again by ``--resume`` (its seed re-runs), the others are left alone."""
+    from experiments import towel_roll
+    from experiments.records import RECORDS, read_records
+
+    argv = ["--trials", "3", "--max-ticks", "30", "--workers", "2", "--quiet"]
+    plain, pictured = tmp_path / "plain", tmp_path / "pictured"
+    assert towel_roll.main([*argv, "--out", str(plain)]) == 0
+    assert towel_roll.main([*argv, "--snapshots", "--out", str(pictured)]) == 0
+    folder = pictured / "snapshots"
+    assert sorted(p.name for p in folder.glob("*.png")) == [
+        f"seed_{seed}_{phase}.png" for seed in range(3) for phase in ("final", "start")
+    ]
+    assert (pictured / snapshots.CONTACT_SHEET).exists()
+
+    def without_wall(path):
+        return sorted(
+            ({k: v for k, v in r.items() if k != "wall_s"} for r in read_records(path / RECORDS)),
+            key=lambda r: r["seed"],
+        )
+
+    assert without_wall(plain) == without_wall(pictured)
+    (folder / "seed_1_final.png").unlink()
+    kept = (folder / "seed_0_final.png").stat().st_mtime_ns
+    assert towel_roll.main([*argv, "--snapshots", "--resume", "--out", str(pictured)]) == 0
+    assert (folder / "seed_1_final.png").exists()
+    assert (folder / "seed_0_final.png").stat().st_mtime_ns == kept
+    assert [r["seed"] for r in read_records(pictured / RECORDS)][3:] == [1]
