@@ -114,7 +114,9 @@ def test_a_new_run_never_overwrites_a_log(tmp_path, capsys):
 
 def test_resume_refuses_a_log_whose_configuration_cannot_be_checked(tmp_path, capsys, monkeypatch):
     # Held-object records, run.json lost, resumed with --free-object: refused, not mixed.
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
+    )
     assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
     (tmp_path / "run.json").unlink()
     before = (tmp_path / "trials.jsonl").read_text()
@@ -129,7 +131,9 @@ def test_resume_refuses_a_log_whose_configuration_cannot_be_checked(tmp_path, ca
 
 
 def test_a_no_op_resume_keeps_the_timing(tmp_path, monkeypatch):
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
+    )
     assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
     timing = (tmp_path / "timing.json").read_bytes()
     assert json.loads(timing)["trials_this_session"] == 2
@@ -141,7 +145,9 @@ def test_a_no_op_resume_keeps_the_timing(tmp_path, monkeypatch):
 
 
 def test_resume_refuses_another_base_seed(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
+    )
     assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
     before = (tmp_path / "trials.jsonl").read_text()
     capsys.readouterr()
@@ -153,7 +159,9 @@ def test_resume_refuses_another_base_seed(tmp_path, capsys, monkeypatch):
 
 
 def test_resume_refuses_another_configuration(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
+    )
     assert towel_roll.main(["--trials", "2", "--out", str(tmp_path), *FAST]) == 0
     before = (tmp_path / "trials.jsonl").read_text()
     capsys.readouterr()
@@ -241,7 +249,7 @@ def test_help_explains_every_flag(capsys):
 
 
 def test_a_trial_that_raises_becomes_an_unstable_record(tmp_path, monkeypatch):
-    def flaky(config, seed):
+    def flaky(config, seed, observers=()):
         if seed == 1:
             raise RuntimeError("the simulated hand fell off")
         return _fake_record(config, seed)
@@ -260,7 +268,7 @@ def test_a_trial_that_raises_becomes_an_unstable_record(tmp_path, monkeypatch):
 @pytest.mark.skipif("fork" not in __import__("multiprocessing").get_all_start_methods(), reason="")
 def test_a_trial_that_kills_its_worker_becomes_an_unstable_record(tmp_path, monkeypatch):
     # Deterministic: seed 2 kills every worker that runs it, in the pool and alone.
-    def deadly(config, seed):
+    def deadly(config, seed, observers=()):
         if seed == 2:
             os._exit(3)  # as a segfault in the physics would
         return _fake_record(config, seed)
@@ -296,7 +304,9 @@ def test_rerun_refuses_an_unwritable_traces_folder_before_any_trial(tmp_path, ca
 def test_traces_that_cannot_be_written_are_an_error_and_retried(tmp_path, capsys, monkeypatch):
     import graspsim.recording
 
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
+    )
 
     def broken_trace(record, config, path):
         raise PermissionError(13, "Permission denied", path)
@@ -310,7 +320,9 @@ def test_traces_that_cannot_be_written_are_an_error_and_retried(tmp_path, capsys
     assert "3 of 3 traces could not be written" in error and "Permission denied" in error
     assert (tmp_path / "summary.json").exists()  # the run's results are written all the same
     monkeypatch.undo()
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
+    )
     monkeypatch.setattr(graspsim.recording, "write_trace", lambda r, c, path: Path(path).touch())
     assert towel_roll.main([*argv, "--resume"]) == 0
     assert sorted(p.name for p in (tmp_path / "traces").iterdir()) == [
@@ -393,7 +405,9 @@ def test_compare_table_mentions_unsupported_null_space():
 
 def test_paths_in_the_default_out(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: _fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
+    )
     assert bottles.main(["--object", "squirt", "--trials", "1", "--quiet"]) == 0
     assert (Path("out") / "squirt_bottle" / "summary.json").exists()
     assert towel_roll.main(["--contacts", "3", "--trials", "1", "--quiet", "--law", "force"]) == 0

@@ -98,7 +98,9 @@ def _wait_for(condition, timeout: float, what: str) -> None:
 def _uninterrupted(tmp_path: Path, monkeypatch, experiment: Experiment, **fake) -> bytes:
     """The summary.json of ``experiment`` run in one go with the fake trials."""
     monkeypatch.setattr(
-        record_files, "run_trial", lambda config, seed: fake_record(config, seed, **fake)
+        record_files,
+        "run_trial",
+        lambda config, seed, observers=(): fake_record(config, seed, **fake),
     )
     run_batch(experiment, tmp_path / "whole", workers=1, quiet=True, figures=False)
     return (tmp_path / "whole" / "summary.json").read_bytes()
@@ -120,7 +122,7 @@ from test_reliability import fake_record
 
 pids = Path({pids!r})
 
-def trial(config, seed):
+def trial(config, seed, observers=()):
     if seed >= 2:
         (pids / f"{{seed}}.pid").write_text(str(os.getpid()))
         time.sleep(300)
@@ -154,7 +156,9 @@ def test_workers_exit_when_the_batch_process_is_killed(tmp_path, monkeypatch, si
                 os.kill(pid, signal.SIGKILL)
     assert len(read_records(out / RECORDS)) == 2  # the finished trials are kept
     # The lock went with the batch process: the run continues at once.
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): fake_record(config, seed)
+    )
     experiment = Experiment("t", TrialConfig(), trials=6)
     run_batch(experiment, out, workers=2, resume=True, quiet=True)
     assert (out / "summary.json").read_bytes() == _uninterrupted(tmp_path, monkeypatch, experiment)
@@ -170,7 +174,7 @@ from experiments.summary import Experiment
 from graspsim.trial import TrialConfig
 from test_reliability import fake_record
 
-def trial(config, seed):
+def trial(config, seed, observers=()):
     time.sleep(0.1)
     return fake_record(config, seed, history=50)
 
@@ -195,7 +199,9 @@ def test_a_killed_process_group_resumes_to_the_same_summary(tmp_path, monkeypatc
     kept = read_records(out / RECORDS)
     assert 3 <= len(kept) < 12
     monkeypatch.setattr(
-        record_files, "run_trial", lambda config, seed: fake_record(config, seed, history=50)
+        record_files,
+        "run_trial",
+        lambda config, seed, observers=(): fake_record(config, seed, history=50),
     )
     experiment = Experiment("t", TrialConfig(), trials=12)
     run_batch(experiment, out, workers=2, resume=True, quiet=True, figures=False)
@@ -226,7 +232,9 @@ def _full_disk_after(writes: int):
 def test_a_full_disk_leaves_whole_lines_and_resume_finishes(tmp_path, capsys, monkeypatch):
     out = tmp_path / "out"
     argv = ["--trials", "5", "--out", str(out), "--quiet", "--workers", "1"]
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): fake_record(config, seed)
+    )
     monkeypatch.setattr(record_files, "_write", _full_disk_after(2))
     with pytest.raises(SystemExit) as exit_info:
         towel_roll.main(argv)
@@ -243,7 +251,9 @@ def test_a_full_disk_leaves_whole_lines_and_resume_finishes(tmp_path, capsys, mo
 
 
 def test_a_failing_fsync_is_undone_too(tmp_path, monkeypatch):
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): fake_record(config, seed)
+    )
 
     def fsync(fd: int) -> None:
         raise OSError(5, os.strerror(5))
@@ -278,7 +288,9 @@ def test_a_real_full_filesystem(tmp_path, tiny_filesystem, capsys, monkeypatch):
     # Records of about 60 kB each; the filler leaves room for about two and a half.
     history = 1500
     monkeypatch.setattr(
-        record_files, "run_trial", lambda config, seed: fake_record(config, seed, history)
+        record_files,
+        "run_trial",
+        lambda config, seed, observers=(): fake_record(config, seed, history),
     )
     size = len(json.dumps(record_files.run_one(TrialConfig(), 0))) + 1
     filler = tiny_filesystem / "filler"
@@ -299,7 +311,9 @@ def test_a_real_full_filesystem(tmp_path, tiny_filesystem, capsys, monkeypatch):
 
 
 def test_an_unwritable_summary_after_the_trials_ran(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): fake_record(config, seed)
+    )
     (tmp_path / "summary.json").mkdir()  # in the way of the summary
     argv = ["--trials", "3", "--out", str(tmp_path), "--quiet", "--workers", "1"]
     with pytest.raises(SystemExit) as exit_info:
@@ -323,7 +337,7 @@ def test_a_worker_killed_twice_from_outside_is_retried_by_resume(tmp_path, monke
     oom = tmp_path / "oom"  # while this file exists, the trial of seed 2 is killed (SIGKILL)
     oom.touch()
 
-    def trial(config, seed):
+    def trial(config, seed, observers=()):
         if seed == 2 and oom.exists():
             os.kill(os.getpid(), signal.SIGKILL)
         return fake_record(config, seed)
@@ -372,7 +386,9 @@ def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path, monkeypatch):
 
 
 def test_a_run_leaves_no_temporary_files(tmp_path, monkeypatch):
-    monkeypatch.setattr(record_files, "run_trial", lambda config, seed: fake_record(config, seed))
+    monkeypatch.setattr(
+        record_files, "run_trial", lambda config, seed, observers=(): fake_record(config, seed)
+    )
     run_batch(Experiment("t", TrialConfig(), trials=3), tmp_path, workers=1, quiet=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "orientation.png",
