@@ -30,15 +30,18 @@ from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
     add_avoidance_argument,
+    add_config_arguments,
+    add_executor_arguments,
     add_max_ticks_argument,
     add_workers_argument,
+    config_from_args,
+    executor_from_args,
     non_negative_int,
     output_path,
     positive_int,
 )
-from experiments.records import RECORDS, BatchError
+from experiments.records import RECORDS, BatchError, write_atomically
 from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
-from graspsim.trial import TrialConfig
 
 LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")
 #: The null-space law's rows: its curvature source and the row's name (its batch folder).
@@ -115,6 +118,8 @@ def build_parser() -> OneLineParser:
     )
     add_avoidance_argument(parser)
     add_max_ticks_argument(parser)
+    add_config_arguments(parser)
+    add_executor_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser
 
@@ -209,34 +214,41 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.trials > SEED_STRIDE:  # before anything is created
         parser.error(f"argument --trials: at most {SEED_STRIDE} trials per run")
+    # Every configuration first: a refused --set is one error line before any trial runs.
+    planned = [
+        (
+            name,
+            row_name,
+            law,
+            curvature,
+            config_from_args(
+                parser, args, object=obj, contacts=contacts, law=law, curvature=curvature
+            ),
+        )
+        for name, (obj, contacts) in EXPERIMENTS.items()
+        for row_name, law, curvature in compared_rows(args.curvature, args.laws)
+    ]
+    executor = executor_from_args(parser, args)
     rows = []
     try:
-        for name, (obj, contacts) in EXPERIMENTS.items():
-            for row_name, law, curvature in compared_rows(args.curvature, args.laws):
-                config = TrialConfig(
-                    object=obj,
-                    contacts=contacts,
-                    law=law,
-                    curvature=curvature,
-                    max_ticks=args.max_ticks,
-                    avoidance=not args.no_avoidance,
-                )
-                label = name if law == DEFAULT_LAW else f"{name}_{row_name}"
-                summary = run_batch(
-                    Experiment(label, config, args.trials, args.seed),
-                    args.out / name / row_name,
-                    workers=args.workers,
-                    resume=args.resume,
-                    quiet=args.quiet,
-                )
-                rows.append(row(name, row_name, summary))
-                if curvature == "estimated" and law == "null_space":
-                    error = curvature_error(args.out / name / row_name / RECORDS)
-                    rows[-1]["curvature_error_median"] = error["median"]
-                    rows[-1]["curvature_error_ticks"] = error["ticks"]
+        for name, row_name, law, curvature, config in planned:
+            label = name if law == DEFAULT_LAW else f"{name}_{row_name}"
+            summary = run_batch(
+                Experiment(label, config, args.trials, args.seed),
+                args.out / name / row_name,
+                workers=args.workers,
+                resume=args.resume,
+                quiet=args.quiet,
+                executor=executor,
+            )
+            rows.append(row(name, row_name, summary))
+            if curvature == "estimated" and law == "null_space":
+                error = curvature_error(args.out / name / row_name / RECORDS)
+                rows[-1]["curvature_error_median"] = error["median"]
+                rows[-1]["curvature_error_ticks"] = error["ticks"]
         table = markdown(rows, args.trials, args.seed)
-        (args.out / "compare.md").write_text(table)
-        (args.out / "compare.json").write_text(json.dumps(rows, indent=1) + "\n")
+        write_atomically(args.out / "compare.md", table.encode())
+        write_atomically(args.out / "compare.json", (json.dumps(rows, indent=1) + "\n").encode())
     except BatchError as error:
         parser.error(str(error))
     except OSError as error:

@@ -10,7 +10,13 @@ import sys
 from pathlib import Path
 
 from experiments.batch import run_batch
-from experiments.cli import OneLineParser, add_workers_argument
+from experiments.cli import (
+    OneLineParser,
+    add_executor_arguments,
+    add_workers_argument,
+    executor_from_args,
+)
+from experiments.pool import TrialRunner
 from experiments.records import RECORDS, latest, read_records, write_json
 from experiments.summary import Experiment
 from graspsim.trial import TrialConfig
@@ -58,10 +64,17 @@ def reference_of(summary: dict, records: list[dict]) -> dict:
     }
 
 
-def run_regression(name: str, out: Path, workers: int = 2) -> tuple[dict, list[dict]]:
+def run_regression(
+    name: str, out: Path, workers: int = 2, executor: TrialRunner | None = None
+) -> tuple[dict, list[dict]]:
     """A reduced run into ``out`` (no figures); returns (summary, records)."""
     summary = run_batch(
-        regression_experiment(name), out, workers=workers, quiet=True, figures=False
+        regression_experiment(name),
+        out,
+        workers=workers,
+        quiet=True,
+        figures=False,
+        executor=executor,
     )
     return summary, read_records(Path(out) / RECORDS)
 
@@ -80,15 +93,17 @@ def main(argv: list[str] | None = None) -> int:
         "and overwrite tests/reference/*.json",
     )
     add_workers_argument(parser)
+    add_executor_arguments(parser)
     args = parser.parse_args(argv)
     if not args.regenerate_references:
         parser.error("nothing to do: pass --regenerate-references (see --help)")
+    executor = executor_from_args(parser, args)
     import tempfile
 
     REFERENCE_DIR.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         for name in REGRESSION_EXPERIMENTS:
-            summary, records = run_regression(name, Path(tmp) / name, args.workers)
+            summary, records = run_regression(name, Path(tmp) / name, args.workers, executor)
             path = REFERENCE_DIR / f"{name}.json"
             write_json(path, reference_of(summary, records))
             print(

@@ -58,12 +58,15 @@ from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
     add_avoidance_argument,
+    add_executor_arguments,
     add_max_ticks_argument,
     add_workers_argument,
+    executor_from_args,
     non_negative_int,
     output_path,
     positive_int,
 )
+from experiments.pool import TrialRunner
 from experiments.records import BatchError
 from experiments.summary import DEFAULT_LAW, Experiment
 from graspsim.trial import TrialConfig
@@ -315,9 +318,11 @@ def run_sweep(
     resume: bool = False,
     quiet: bool = False,
     law: str = DEFAULT_LAW,
+    executor: TrialRunner | None = None,
 ) -> list[dict]:
     """Run (or, with ``resume``, finish) every cell's batch and write the table and figures;
-    returns the rows. A cell shared by several rows (the baseline) runs once."""
+    returns the rows. A cell shared by several rows (the baseline) runs once. ``executor``: the
+    trials' runner (default the process pool; :mod:`experiments.ray_executor` for Ray)."""
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     summaries: dict[Path, dict] = {}
@@ -341,6 +346,7 @@ def run_sweep(
             resume=resume,
             quiet=quiet,
             figures=False,
+            executor=executor,
         )
     rows = [row(cell, summaries[cell.folder]) for cell in cells]
     write_table(rows, out)
@@ -402,6 +408,7 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     add_avoidance_argument(parser)
     add_max_ticks_argument(parser)
+    add_executor_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     return parser
 
@@ -419,11 +426,20 @@ def main(argv: list[str] | None = None) -> int:
             avoidance=not args.no_avoidance,
         )
 
+    executor = executor_from_args(parser, args)
     start = time.perf_counter()
     try:
         cells = plan(args.factors, args.contacts, base)
         rows = run_sweep(
-            cells, args.trials, args.out, args.seed, args.workers, args.resume, args.quiet, args.law
+            cells,
+            args.trials,
+            args.out,
+            args.seed,
+            args.workers,
+            args.resume,
+            args.quiet,
+            args.law,
+            executor=executor,
         )
     except BatchError as error:
         parser.error(str(error))

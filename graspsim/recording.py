@@ -25,6 +25,7 @@ import rerun.blueprint as rrb
 
 from graspsim.scene import Scene
 from graspsim.trial import TrialConfig, TrialRecord, scene_for
+from graspsim.trial.run import robot_config
 
 ARROW_LENGTH = 0.03  # m, drawn length of a unit normal
 FORCE_SCALE = 0.02  # m per N
@@ -84,7 +85,7 @@ def _log_geometry(rec: rr.RecordingStream, scene: Scene, bodies: list[int]) -> N
 def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> Path:
     """Write the rerun recording of ``record`` (a trial run with ``config``) to ``path``."""
     path = Path(path)
-    scene = scene_for(config.object)
+    scene = scene_for(robot_config(config).object)  # a scaled object's variant, as it ran
     model = scene.model
     data = mujoco.MjData(model)
     moving = sorted({int(b) for b in model.geom_bodyid if b != 0})
