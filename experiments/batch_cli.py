@@ -16,6 +16,7 @@ from experiments.cli import (
     StoreExplicit,
     add_avoidance_argument,
     add_config_arguments,
+    add_curvature_argument,
     add_executor_arguments,
     add_max_ticks_argument,
     add_workers_argument,
@@ -53,6 +54,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_h
     )
     add_workers_argument(parser)
     add_executor_arguments(parser)
+    add_curvature_argument(parser)
     parser.add_argument(
         "--out",
         type=output_path,

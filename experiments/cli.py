@@ -144,6 +144,7 @@ VALUE_FLAGS: dict[str, str] = {
     "max_ticks": "max_ticks",
     "rate": "control_hz",
     "force": "force_setpoint",
+    "curvature": "curvature",
 }
 #: Command switches (``store_true``) that set a boolean TrialConfig field when on:
 #: flag destination -> (field, its value when the switch is on).
@@ -446,3 +447,16 @@ def executor_from_args(parser: OneLineParser, args: argparse.Namespace):
     except ImportError:
         parser.error(f"argument --executor ray: {INSTALL_HINT}")
     return ray_runner(args.ray_address)
+
+
+def add_curvature_argument(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--curvature`` flag: where eq. 7's shape operators come from."""
+    parser.add_argument(
+        "--curvature",
+        action=StoreExplicit,
+        choices=("oracle", "estimated"),
+        default=TrialConfig.curvature,
+        help="shape operators of the null_space law (eq. 7): the object's analytic ones at the "
+        "sensed contacts (oracle, the default) or fitted from the sensed normals and contact "
+        "motion (estimated); other laws ignore it",
+    )

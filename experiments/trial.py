@@ -50,6 +50,7 @@ from experiments.cli import (
     StoreExplicit,
     add_avoidance_argument,
     add_config_arguments,
+    add_curvature_argument,
     add_max_ticks_argument,
     config_fields,
     config_from_args,
@@ -124,6 +125,7 @@ def build_parser() -> OneLineParser:
     )
     add_avoidance_argument(parser)
     add_config_arguments(parser)
+    add_curvature_argument(parser)
     parser.add_argument(
         "--from",
         dest="from_run",

@@ -196,6 +196,23 @@ def test_precedence_defaults_file_flags_and_set(command, tmp_path, capsys):
     assert "contradicts --free-object" in line
 
 
+@pytest.mark.parametrize("command", [trial_command, towel_roll], ids=["trial", "towel_roll"])
+def test_curvature_flag_sets_the_field_and_leaves_the_file_alone(command, tmp_path, capsys):
+    path = tmp_path / "exp.toml"
+    path.write_text('law = "null_space"\ncurvature = "estimated"\n')
+    parser = command.build_parser()
+
+    def config(*argv: str) -> TrialConfig:
+        return config_from_args(parser, parser.parse_args(list(argv)))
+
+    assert config().curvature == "oracle"
+    assert config("--curvature", "estimated").curvature == "estimated"
+    assert config("--config", str(path)).curvature == "estimated"  # not given: the file's
+    assert config("--config", str(path), "--curvature", "oracle").curvature == "oracle"
+    line = _refused(capsys, lambda: config("--curvature", "oracle", "--set", "curvature=estimated"))
+    assert "contradicts --curvature" in line
+
+
 def test_what_a_command_fixes_cannot_be_set_otherwise(capsys):
     parser = towel_roll.build_parser()
     args = parser.parse_args(["--set", "object=squirt_bottle"])
