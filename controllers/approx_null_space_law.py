@@ -8,7 +8,7 @@ from controllers._linalg import Array, tangential
 from controllers._terms import force_term, moment_term
 from controllers.contacts import Contacts
 from controllers.law_spec import LawSpec
-from controllers.opposition import with_escape
+from controllers.opposition import PARALLEL_TOL, with_escape
 
 #: Default damping λ of the projector (see :func:`approx_null_space_law`).
 DAMPING = 0.1
@@ -65,6 +65,7 @@ def approx_null_space_law(
     damping: float = DAMPING,
     rcond: float = RCOND,
     escape: bool = True,
+    parallel_tol: float = PARALLEL_TOL,
 ) -> Array:
     """Eq. (25): u̇_j = u̇_f + N(Ĵ_f) u̇_m, the law of the paper's experiments (no curvature).
 
@@ -88,11 +89,12 @@ def approx_null_space_law(
     ``damping=0`` selects the strict pseudo-inverse (cut-off ``rcond``).
 
     ``escape`` applies eq. (5) in parallel opposition. Returns (..., k, 3).
+    ``parallel_tol``: the sine below which normals count as parallel (Definition 2).
     """
     _, v_f = force_term(contacts)
     _, y = moment_term(contacts)
     v = v_f + ns_projector_apply(contacts.normals, y, damping, rcond)
-    return with_escape(contacts, v, escape)
+    return with_escape(contacts, v, escape, parallel_tol=parallel_tol)
 
 
 SPEC = LawSpec("approx_null_space", "eq. 25", approx_null_space_law)

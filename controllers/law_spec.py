@@ -14,7 +14,7 @@ from typing import Protocol
 
 from controllers._linalg import Array
 from controllers.contacts import Contacts
-from controllers.opposition import is_parallel_opposition
+from controllers.opposition import PARALLEL_TOL, is_parallel_opposition
 
 
 class Law(Protocol):
@@ -53,6 +53,7 @@ class LawSpec:
     def mode(self, contacts: Contacts, params: Mapping[str, float | bool]) -> str:
         """What the law does for ``contacts`` (one contact set): escaping parallel opposition
         (eq. 5, when the law's ``escape`` is on), its current phase, or its name."""
-        if params.get("escape", True) and is_parallel_opposition(contacts):
+        tol = params.get("parallel_tol", PARALLEL_TOL)
+        if params.get("escape", True) and is_parallel_opposition(contacts, parallel_tol=tol):
             return "escape (eq. 5)"
         return self.phase(contacts, params) or self.name

@@ -8,13 +8,19 @@ from controllers._linalg import Array, tangential
 from controllers._terms import force_term, moment_term
 from controllers.contacts import Contacts
 from controllers.law_spec import LawSpec
-from controllers.opposition import with_escape
+from controllers.opposition import PARALLEL_TOL, with_escape
 
 #: Below this |fᵀĴ_f K| the projector is the identity, as N(0) = I in the paper.
 GRAD_TOL = 1e-12
 
 
-def null_space_law(contacts: Contacts, *, escape: bool = True, grad_tol: float = GRAD_TOL) -> Array:
+def null_space_law(
+    contacts: Contacts,
+    *,
+    escape: bool = True,
+    parallel_tol: float = PARALLEL_TOL,
+    grad_tol: float = GRAD_TOL,
+) -> Array:
     """Eq. (7): u̇* = −Ĵ_fᵀ f − N(fᵀĴ_f K) Ĵ_mᵀ m.
 
     fᵀĴ_f K is the exact gradient of ε_f in surface coordinates; in Cartesian form its block
@@ -23,6 +29,7 @@ def null_space_law(contacts: Contacts, *, escape: bool = True, grad_tol: float =
     that changes ε_f to first order, so ε_f still never increases (Section V-A); N(0) = I
     (taken when |g| <= ``grad_tol``). Needs ``contacts.shape_operators`` (oracle curvature);
     raises ``ValueError`` without them. ``escape`` applies eq. (5). Returns (..., k, 3).
+    ``parallel_tol``: the sine below which normals count as parallel (Definition 2).
     """
     s = contacts.shape_operators
     if s is None:
@@ -40,7 +47,7 @@ def null_space_law(contacts: Contacts, *, escape: bool = True, grad_tol: float =
     active = gg > grad_tol * grad_tol
     coef = np.where(active, gy / np.where(active, gg, 1.0), 0.0)
     v = v_f + (y - coef * g)
-    return with_escape(contacts, v, escape)
+    return with_escape(contacts, v, escape, parallel_tol=parallel_tol)
 
 
 SPEC = LawSpec("null_space", "eq. 7", null_space_law, needs_curvature=True)
