@@ -126,18 +126,24 @@ def _worker_init(parent: int) -> None:
     _die_with_parent(parent)
 
 
-def _context():
+def _context(spawn: bool = False):
+    """Forked workers (they start at once and share the parent's loaded modules), or spawned ones
+    when ``spawn``: offscreen GL does not survive a fork of a process that has rendered (a
+    notebook, a test session), so trials that render run in fresh interpreters."""
     methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    return multiprocessing.get_context("fork" if "fork" in methods and not spawn else "spawn")
 
 
 class _Pool:
     """A process pool that knows its own worker processes, to stop them on an interrupt."""
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int, spawn: bool = False) -> None:
         self.before = set(multiprocessing.active_children())
         self.executor = ProcessPoolExecutor(
-            workers, mp_context=_context(), initializer=_worker_init, initargs=(os.getpid(),)
+            workers,
+            mp_context=_context(spawn),
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
         )
 
     def submit(
@@ -159,7 +165,7 @@ class _Pool:
 
 def _alone(config: TrialConfig, seed: int, trace: str | None, snapshots: str | None = None) -> dict:
     """Re-run a trial whose pool broke in a fresh single process; a death there is its own."""
-    pool = _Pool(1)
+    pool = _Pool(1, spawn=snapshots is not None)
     try:
         future = pool.submit(config, seed, trace, snapshots)
         try:
@@ -194,7 +200,7 @@ def run_trials(
     snapshots = None if snapshot_dir is None else str(snapshot_dir)
     pending = list(reversed(seeds))
     while pending:
-        pool = _Pool(min(workers, len(pending)))
+        pool = _Pool(min(workers, len(pending)), spawn=snapshots is not None)
         flight: dict = {}
         broken: list[int] = []
         broken_pool = False

@@ -124,6 +124,18 @@ class Arrows:
 _backend: str | None = None
 _renderers: dict[tuple[int, int, int], tuple[mujoco.MjModel, mujoco.Renderer]] = {}
 _MAX_RENDERERS = 4
+#: Set in a child forked after this process made a GL context: EGL does not survive a fork (a
+#: render there blocks forever, old context or new), so such a child refuses to render.
+_forked_after_gl = False
+
+
+def _after_fork_in_child() -> None:
+    global _forked_after_gl
+    if _backend is not None:
+        _forked_after_gl = True  # the parent's contexts stay untouched (freeing one would block)
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def _context_class(name: str) -> type:
@@ -225,6 +237,12 @@ def renderer_for(
         raise RenderError(
             f"frame size {width}x{height} outside the model's offscreen buffer "
             f"{offwidth}x{offheight}"
+        )
+    if _forked_after_gl:
+        raise RenderError(
+            "cannot render in a process forked after its parent rendered (GL does not survive "
+            "a fork): render in a spawned process (the batch runner spawns its workers for "
+            "--snapshots)"
         )
     key = (id(model), width, height)
     cached = _renderers.get(key)

@@ -385,3 +385,29 @@ def test_a_batch_with_snapshots_pictures_every_trial_and_resume_fills_gaps(tmp_p
     assert (folder / "seed_1_final.png").exists()
     assert (folder / "seed_0_final.png").stat().st_mtime_ns == kept
     assert [r["seed"] for r in read_records(pictured / RECORDS)][3:] == [1]
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork")
+def test_a_child_forked_after_rendering_refuses_instead_of_blocking(home_scene, tmp_path):
+    """GL does not survive a fork: a render in such a child used to block forever (a batch
+    with --snapshots from a notebook or a test session). It is one RenderError now, and the
+    batch runner spawns its workers when it renders."""
+    import time
+
+    render.render(home_scene.model, home_scene.data)  # this process has a GL context
+    said = tmp_path / "child.txt"
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child reports through the file
+        try:
+            render.render(home_scene.model, home_scene.data)
+            said.write_text("rendered")
+        except render.RenderError as error:
+            said.write_text(f"refused: {error}")
+        os._exit(0)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and os.waitpid(pid, os.WNOHANG) == (0, 0):
+        time.sleep(0.1)
+    else:
+        if not said.exists():
+            os.kill(pid, 9)
+    assert said.read_text().startswith("refused: cannot render in a process forked")
