@@ -460,3 +460,60 @@ def add_curvature_argument(parser: argparse.ArgumentParser) -> None:
         "sensed contacts (oracle, the default) or fitted from the sensed normals and contact "
         "motion (estimated); other laws ignore it",
     )
+
+
+def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None:
+    """The flags of a one-trial command (``experiments.trial``, ``experiments.view``): the
+    object, contacts, law, seed, timeout, rate, force setpoint, noise, hold, avoidance, curvature
+    and ``--set`` / ``--config``; defaults are TrialConfig's."""
+    from controllers import LAWS
+
+    parser.add_argument(
+        "--object",
+        action=StoreExplicit,
+        type=object_name,
+        default=TrialConfig.object,
+        help="towel_roll (default), squirt_bottle (squirt) or detergent_bottle (detergent)",
+    )
+    parser.add_argument(
+        "--contacts",
+        action=StoreExplicit,
+        type=int,
+        choices=(2, 3),
+        default=TrialConfig.contacts,
+        help="2 (default): F1+F2 as one virtual finger against F3 (Exp. 1, 3); 3: tripod (Exp. 2)",
+    )
+    parser.add_argument(
+        "--law",
+        action=StoreExplicit,
+        choices=sorted(LAWS),
+        default=TrialConfig.law,
+        help=f"grasp control law (default {TrialConfig.law}, eq. 25, the paper's experiments)",
+    )
+    parser.add_argument("--seed", type=non_negative_int, default=0, help=seed_help)
+    add_max_ticks_argument(parser)
+    parser.add_argument(
+        "--rate",
+        action=StoreExplicit,
+        type=positive_float,
+        default=TrialConfig.control_hz,
+        help=f"controller rate in Hz, a divisor of the 500 Hz physics "
+        f"(default {TrialConfig.control_hz:g})",
+    )
+    parser.add_argument(
+        "--force",
+        action=StoreExplicit,
+        type=positive_float,
+        default=TrialConfig.force_setpoint,
+        help=f"inward normal force setpoint per fingertip in N "
+        f"(default {TrialConfig.force_setpoint:g})",
+    )
+    parser.add_argument("--no-noise", action="store_true", help="ideal load cells (no noise/bias)")
+    parser.add_argument(
+        "--free-object",
+        action="store_true",
+        help="the object stands free during synthesis instead of being held in place",
+    )
+    add_avoidance_argument(parser)
+    add_config_arguments(parser)
+    add_curvature_argument(parser)

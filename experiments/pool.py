@@ -23,7 +23,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Protocol
 
-from experiments.records import crash_record, run_one
+from experiments.records import crash_record, run_one, trial_outputs
 from graspsim.trial import TrialConfig
 
 
@@ -31,10 +31,10 @@ class TrialRunner(Protocol):
     """An executor of a batch's trials: :func:`run_trials` or another with its contract.
 
     ``runner(config, seeds, workers, on_record, trace_dir, snapshot_dir)`` runs every seed of
-    ``seeds`` once with :func:`experiments.records.run_one` (``trace`` = ``trace_dir /
-    f"seed_{seed}.rrd"`` when ``trace_dir`` is given, ``snapshots`` = ``snapshot_dir``) on at
-    most ``workers`` trials at a time, and calls ``on_record(record)`` in the calling process,
-    once per seed, as each finishes (in any order).
+    ``seeds`` once with :func:`experiments.records.run_one` (its ``trace`` and
+    ``snapshots`` from :func:`experiments.records.trial_outputs`) on at most ``workers`` trials
+    at a time, and calls ``on_record(record)`` in the calling process, once per seed, as each
+    finishes (in any order).
     Faults: a trial that raises is already an ``unstable`` record (``run_one``); a trial whose
     worker process dies is run once more on its own, and if that worker dies too its record is
     :func:`experiments.records.crash_record` (retried by ``--resume``). Any exception, from
@@ -194,13 +194,13 @@ def run_trials(
     the suspects are few: each is re-run alone (:func:`_alone`), then a fresh pool takes the rest.
     The workers exit by themselves if this process dies (:func:`_die_with_parent`)."""
 
-    def trace(seed: int) -> str | None:
-        return None if trace_dir is None else str(trace_dir / f"seed_{seed}.rrd")
+    def outputs(seed: int) -> tuple[str | None, str | None]:
+        return trial_outputs(seed, trace_dir, snapshot_dir)
 
-    snapshots = None if snapshot_dir is None else str(snapshot_dir)
+    spawn = snapshot_dir is not None
     pending = list(reversed(seeds))
     while pending:
-        pool = _Pool(min(workers, len(pending)), spawn=snapshots is not None)
+        pool = _Pool(min(workers, len(pending)), spawn=spawn)
         flight: dict = {}
         broken: list[int] = []
         broken_pool = False
@@ -208,7 +208,7 @@ def run_trials(
             while pending or flight:
                 while pending and len(flight) < workers and not (broken or broken_pool):
                     try:
-                        future = pool.submit(config, pending[-1], trace(pending[-1]), snapshots)
+                        future = pool.submit(config, pending[-1], *outputs(pending[-1]))
                     except BrokenProcessPool:  # a worker died before we heard of it
                         broken_pool = True
                         break
@@ -231,4 +231,4 @@ def run_trials(
             raise
         pool.close()
         for seed in sorted(broken):
-            on_record(_alone(config, seed, trace(seed), snapshots))
+            on_record(_alone(config, seed, *outputs(seed)))

@@ -25,7 +25,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from experiments.records import BatchError, crash_record, run_one
+from experiments.records import BatchError, crash_record, run_one, trial_outputs
 from graspsim.trial import TrialConfig
 
 #: What ``--executor ray`` needs and how to get it: the one error line without Ray.
@@ -88,9 +88,7 @@ def run_trials_ray(
     flight: dict = {}
     try:
         for seed in seeds:
-            trace = None if trace_dir is None else str(trace_dir / f"seed_{seed}.rrd")
-            snapshots = None if snapshot_dir is None else str(snapshot_dir)
-            flight[task.remote(config, seed, trace, snapshots)] = seed
+            flight[task.remote(config, seed, *trial_outputs(seed, trace_dir, snapshot_dir))] = seed
         while flight:
             done, _ = ray.wait(list(flight), num_returns=1)
             for ref in done:

@@ -74,6 +74,15 @@ def latest(records: Iterable[dict]) -> dict[int, dict]:
     return by_seed
 
 
+def trial_outputs(
+    seed: int, trace_dir: Path | None, snapshot_dir: Path | None
+) -> tuple[str | None, str | None]:
+    """The ``trace`` and ``snapshots`` arguments of :func:`run_one` for trial ``seed`` of a
+    batch: ``trace_dir/seed_<seed>.rrd`` and the snapshot folder (None where not asked for)."""
+    trace = None if trace_dir is None else str(Path(trace_dir) / f"seed_{seed}.rrd")
+    return trace, None if snapshot_dir is None else str(snapshot_dir)
+
+
 def run_one(
     config: TrialConfig, seed: int, trace: str | None = None, snapshots: str | None = None
 ) -> dict:

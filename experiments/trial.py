@@ -44,22 +44,14 @@ if __name__ == "__main__":  # Ctrl-C while the modules load: one line, no traceb
 
 import numpy as np
 
-from controllers import LAWS
 from experiments.cli import (
     OneLineParser,
-    StoreExplicit,
-    add_avoidance_argument,
-    add_config_arguments,
-    add_curvature_argument,
-    add_max_ticks_argument,
+    add_trial_arguments,
     config_fields,
     config_from_args,
     field_value,
     given_flags,
-    non_negative_int,
-    object_name,
     output_path,
-    positive_float,
 )
 from experiments.records import RECORDS, BatchError, finite, read_records
 from graspsim.trial import TrialConfig, TrialRecord, run_trial
@@ -74,58 +66,7 @@ def build_parser() -> OneLineParser:
         prog="python -m experiments.trial",
         description="Run one grasp-synthesis trial of Platt, Grupen & Fagg (Sec. VII) headless.",
     )
-    parser.add_argument(
-        "--object",
-        action=StoreExplicit,
-        type=object_name,
-        default="towel_roll",
-        help="towel_roll (default), squirt_bottle (squirt) or detergent_bottle (detergent)",
-    )
-    parser.add_argument(
-        "--contacts",
-        action=StoreExplicit,
-        type=int,
-        choices=(2, 3),
-        default=2,
-        help="2 (default): F1+F2 as one virtual finger against F3 (Exp. 1, 3); 3: tripod (Exp. 2)",
-    )
-    parser.add_argument(
-        "--law",
-        action=StoreExplicit,
-        choices=sorted(LAWS),
-        default="approx_null_space",
-        help="grasp control law (default approx_null_space, eq. 25, the paper's experiments)",
-    )
-    parser.add_argument(
-        "--seed",
-        type=non_negative_int,
-        default=0,
-        help="trial seed (default 0; with --from, one of the run's seeds)",
-    )
-    add_max_ticks_argument(parser)
-    parser.add_argument(
-        "--rate",
-        action=StoreExplicit,
-        type=positive_float,
-        default=50.0,
-        help="controller rate in Hz, a divisor of the 500 Hz physics (default 50)",
-    )
-    parser.add_argument(
-        "--force",
-        action=StoreExplicit,
-        type=positive_float,
-        default=1.0,
-        help="inward normal force setpoint per fingertip in N (default 1)",
-    )
-    parser.add_argument("--no-noise", action="store_true", help="ideal load cells (no noise/bias)")
-    parser.add_argument(
-        "--free-object",
-        action="store_true",
-        help="the object stands free during synthesis instead of being held in place",
-    )
-    add_avoidance_argument(parser)
-    add_config_arguments(parser)
-    add_curvature_argument(parser)
+    add_trial_arguments(parser, "trial seed (default 0; with --from, one of the run's seeds)")
     parser.add_argument(
         "--from",
         dest="from_run",

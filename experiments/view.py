@@ -31,16 +31,10 @@ from typing import Any
 
 import mujoco
 
-from controllers import LAWS
 from experiments.cli import (
     OneLineParser,
-    StoreExplicit,
-    add_avoidance_argument,
-    add_config_arguments,
-    add_max_ticks_argument,
+    add_trial_arguments,
     config_from_args,
-    non_negative_int,
-    object_name,
     positive_float,
 )
 from graspsim.render import Arrows, add_arrows, free_camera
@@ -163,52 +157,7 @@ def build_parser() -> OneLineParser:
         description="Watch one grasp-synthesis trial in MuJoCo's passive viewer (needs a "
         "display), the sensed contact normals drawn as arrows.",
     )
-    parser.add_argument(
-        "--object",
-        action=StoreExplicit,
-        type=object_name,
-        default="towel_roll",
-        help="towel_roll (default), squirt_bottle (squirt) or detergent_bottle (detergent)",
-    )
-    parser.add_argument(
-        "--contacts",
-        action=StoreExplicit,
-        type=int,
-        choices=(2, 3),
-        default=2,
-        help="2 (default): F1+F2 as one virtual finger against F3 (Exp. 1, 3); 3: tripod (Exp. 2)",
-    )
-    parser.add_argument(
-        "--law",
-        action=StoreExplicit,
-        choices=sorted(LAWS),
-        default="approx_null_space",
-        help="grasp control law (default approx_null_space, eq. 25, the paper's experiments)",
-    )
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="trial seed (default 0)")
-    add_max_ticks_argument(parser)
-    parser.add_argument(
-        "--rate",
-        action=StoreExplicit,
-        type=positive_float,
-        default=50.0,
-        help="controller rate in Hz, a divisor of the 500 Hz physics (default 50)",
-    )
-    parser.add_argument(
-        "--force",
-        action=StoreExplicit,
-        type=positive_float,
-        default=1.0,
-        help="inward normal force setpoint per fingertip in N (default 1)",
-    )
-    parser.add_argument("--no-noise", action="store_true", help="ideal load cells (no noise/bias)")
-    parser.add_argument(
-        "--free-object",
-        action="store_true",
-        help="the object stands free during synthesis instead of being held in place",
-    )
-    add_avoidance_argument(parser)
-    add_config_arguments(parser)
+    add_trial_arguments(parser, "trial seed (default 0)")
     parser.add_argument(
         "--speed",
         type=positive_float,

@@ -51,10 +51,15 @@ def run_trial(
         return _run(config, seed, robot, placement_rng, observers, wall)
 
 
+def _at_defaults(config: TrialConfig, *names: str) -> bool:
+    """Whether the fields ``names`` of ``config`` all hold TrialConfig's defaults."""
+    return all(getattr(config, name) == getattr(TrialConfig, name) for name in names)
+
+
 def robot_config(config: TrialConfig) -> TrialConfig:
     """The configuration the robot runs: ``config`` itself, or, when the object is scaled, the
     same with its object variant (model and vision model alike) as the object."""
-    if (config.object_scale, config.mass_scale) == (1.0, 1.0):
+    if _at_defaults(config, "object_scale", "mass_scale"):
         return config
     return dataclasses.replace(
         config,
@@ -66,7 +71,7 @@ def robot_config(config: TrialConfig) -> TrialConfig:
 
 def _perturb_load_cells(robot: TrialRobot, config: TrialConfig, noise_rng) -> None:
     """Wrap the robot's cells in the configured sensor faults (nothing with the defaults)."""
-    if (config.noise_scale, config.bias_drift, config.dropout) == (1.0, 0.0, 0.0):
+    if _at_defaults(config, "noise_scale", "bias_drift", "dropout"):
         return
     data = robot.data
     robot.sensor.noise = PerturbedLoadCellNoise(
