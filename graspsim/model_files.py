@@ -1,9 +1,17 @@
 """Where the MJCF files live and which objects exist.
 
-The MJCF files live in the repository's ``models/`` folder, next to the packages (graspsim is
-installed editable, ``pip install -e .``). The robot file ``models/wam_bhand.xml`` is the single
-source of the robot's kinematics: MuJoCo simulates it and Pinocchio builds the controller's
-kinematic model from the same file.
+The MJCF files' source is the repository's top-level ``models/`` folder; it is the package
+``graspsim.models`` (``pyproject.toml`` maps the package to the folder), so a wheel carries the
+files as package data in ``graspsim/models/`` and an editable install maps the package to the
+checkout's folder. :data:`MODELS_DIR` is found through the installed package
+(``importlib.resources``) either way; only a checkout imported without an install (or with an
+editable install made before the mapping) falls back to its own ``models/``. Nothing writes
+there at run time. The robot file ``models/wam_bhand.xml`` is the single source of the robot's
+kinematics: MuJoCo simulates it and Pinocchio builds the controller's kinematic model from the
+same file.
+
+:func:`checkout_root` tells whether the package runs from a source checkout (and where it is),
+for tools that write into the checkout (the regression references in ``tests/reference/``).
 
 Object variants (the robustness sweep): ``variant_name("towel_roll", radius_scale=1.3)`` is the
 key ``"towel_roll@radius=1.3,mass=1.0"``; :func:`object_spec` of such a key is the base object's
@@ -18,9 +26,43 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from importlib import resources
 from pathlib import Path
 
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+#: The package whose folder holds the MJCF files (the repository's ``models/``).
+MODELS_PACKAGE = "graspsim.models"
+
+
+def checkout_root() -> Path | None:
+    """The root of the source checkout this package is imported from (the folder holding
+    ``pyproject.toml``, ``models/`` and ``graspsim/``), or None when it runs from an installed
+    copy (a wheel's install in ``site-packages``). An editable install runs from its checkout."""
+    root = Path(__file__).resolve().parent.parent
+    if (root / "pyproject.toml").is_file() and (root / "models" / "scene.xml").is_file():
+        return root
+    return None
+
+
+def _models_dir() -> Path:
+    try:
+        folder = resources.files(MODELS_PACKAGE)
+    except ModuleNotFoundError:
+        # A checkout on sys.path that is not installed, or installed editable before
+        # graspsim.models existed: its own models/ is the source.
+        root = checkout_root()
+        if root is None:
+            raise ModuleNotFoundError(
+                f"{MODELS_PACKAGE} (the MJCF files) is missing from this install of graspsim"
+            ) from None
+        return root / "models"
+    if not isinstance(folder, Path):
+        # MuJoCo and Pinocchio open the files by path.
+        raise RuntimeError(f"{MODELS_PACKAGE} is not a folder on disk ({folder!r})")
+    return folder
+
+
+#: The folder of the MJCF files (see the module's docstring).
+MODELS_DIR = _models_dir()
 ROBOT_XML = MODELS_DIR / "wam_bhand.xml"
 TABLE_XML = MODELS_DIR / "table.xml"
 
