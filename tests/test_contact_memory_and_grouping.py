@@ -1,5 +1,5 @@
-"""The contact memory (last contacts, ages, the curvature estimate) and the grouping of sensed
-contacts into the (virtual) fingers a law acts on."""
+"""The contact memory (last contacts, ages, the curvature estimate, the shape windows) and the
+grouping of sensed contacts into the (virtual) fingers a law acts on."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from controllers import eps_f, eps_m
+from controllers.shape_estimate import bounded, fit_shape_operator, unit_curvature
 from graspsim.contact_memory import CURVATURE_MAX, ContactMemory
 from graspsim.contact_sensing import SensedContacts
 from graspsim.grasp_contacts import grasp_contacts
@@ -149,3 +150,135 @@ def test_curvature_estimate_direction_scale_threshold_and_sign():
     concave = ContactMemory(3, lost_ticks=8)
     _slide(concave, centre, 0.05, 0.04 * np.arange(30), inward=True)
     assert concave.curvature_along(np.array([0]), along[:1])[0] == 0.0
+
+
+def _window_readings() -> tuple[np.ndarray, np.ndarray]:
+    """30 readings of one contact sliding 0.45 mm per tick along a great circle of a 40 mm
+    sphere (off the origin), with fixed pseudo-random sensing errors: 20 µm on the point, 3 mrad
+    on the normal (renormalised)."""
+    radius, centre = 0.04, np.array([0.3, -0.2, 0.1])
+    angles = 4.5e-4 / radius * np.arange(30)
+    true_normals = np.stack([np.cos(angles), np.sin(angles), np.zeros(30)], axis=1)
+    errors = np.random.default_rng(7)
+    positions = centre + radius * true_normals + errors.normal(0.0, 2e-5, (30, 3))
+    normals = true_normals + errors.normal(0.0, 3e-3, (30, 3))
+    return positions, normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
+def test_shape_windows_sample_every_millimetre_average_the_bins_and_keep_twelve():
+    """The windows of ``shapes=True`` predicted by hand for a known motion, checked through the
+    shape estimate they feed.
+
+    Binning (SHAPE_SPACING 1 mm): a reading closes the current bin into a sample, the mean point
+    and the renormalised mean normal of the bin's readings, once it is 1 mm or more from the
+    last sample. At 0.45 mm per tick: reading 0 is sample 0 (the first reading of a window);
+    readings 1, 2 are 0.45 and 0.9 mm from it, reading 3 is 1.35 mm: sample 1 = mean of 1-3
+    (at 0.9 mm); after it reading 4 is 0.9 mm away, reading 5 1.35 mm: sample 2 = mean of 4-5
+    (at 2.025 mm); from then on every pair: the next readings are 0.675 and 1.125 mm from the
+    last sample's mean, so sample j = mean of readings 2j, 2j + 1 (2 ≤ j ≤ 14), 0.9 mm apart
+    (the sensing errors, 20 µm, move no reading across the 1 mm line: the margins are 125 and
+    325 µm). 30 readings give 15 samples; the window (SHAPE_WINDOW 12) keeps samples 3-14.
+
+    ``shape_operators`` fits that window towards the unit-curvature prior of its first call
+    (unit 10 1/m at the newest reading's normal), so it must equal ``fit_shape_operator`` on the
+    hand-predicted window to rounding; a window of 11 or 13 samples, samples of the bins' last
+    or first readings, or the last 12 readings differ from it by 0.08-1 1/m (computed below),
+    10⁸ times the tolerance.
+
+    And the estimate it gives, by hand: along the motion 12 samples 0.9 mm apart spread
+    3.11 mm RMS (0.9 · √(143/12)), so the ridge (weight 12 · (0.5 mm)²) keeps 1 − 3e-6 /
+    1.19e-4 = 97.5 % of the data's 25 1/m against the prior's 10: 24.6 1/m; across it the window
+    spread 20 µm, so the prior's 10 1/m stays. Bounds ±0.5 and ±0.1 1/m: the sensing errors
+    move the slope by about 0.2 1/m (σ_n / (√12 · 3.1 mm) with σ_n 2 mrad per sample)."""
+    positions, normals = _window_readings()
+    memory = ContactMemory(3, lost_ticks=8, shapes=True)
+    still = np.array([0.0, 0.5, 0.2])  # finger 1 touches and never moves; finger 2 never touches
+    for r, n in zip(positions, normals, strict=True):
+        memory.update(
+            _sensed([r, still, still], [n, [0, 0, 1.0], [0, 0, 1.0]], [True, True, False])
+        )
+    bins = _bins(30)
+    assert bins[:3] == [[0], [1, 2, 3], [4, 5]] and bins[-1] == [28, 29] and len(bins) == 15
+    samples, sample_normals = _bin_means(positions, normals, bins)
+    # the samples as predicted: 0.9 mm apart (1.125 mm between samples 1 and 2), ± the errors
+    spacing = np.linalg.norm(np.diff(samples, axis=0), axis=1)
+    np.testing.assert_allclose(spacing, [0.9e-3, 1.125e-3] + [0.9e-3] * 12, atol=6e-5)
+    prior = unit_curvature(normals[-1], 10.0)
+
+    def estimate(window_positions, window_normals):
+        return bounded(fit_shape_operator(window_positions, window_normals, prior), CURVATURE_MAX)
+
+    operators = memory.shape_operators(10.0)
+    expected = estimate(samples[3:], sample_normals[3:])
+    np.testing.assert_allclose(operators[0], expected, atol=1e-9)
+    wrong_windows = {
+        "11 samples": (samples[4:], sample_normals[4:]),
+        "13 samples": (samples[2:], sample_normals[2:]),
+        "bins' last readings": (
+            positions[[b[-1] for b in bins[3:]]],
+            normals[[b[-1] for b in bins[3:]]],
+        ),
+        "bins' first readings": (
+            positions[[b[0] for b in bins[3:]]],
+            normals[[b[0] for b in bins[3:]]],
+        ),
+        "last 12 readings": (positions[-12:], normals[-12:]),
+    }
+    for name, window in wrong_windows.items():
+        assert np.abs(estimate(*window) - expected).max() > 0.05, name
+    # the estimate itself: 24.6 1/m along the motion, the prior's 10 across it
+    along = np.array([-np.sin(29 * 4.5e-4 / 0.04), np.cos(29 * 4.5e-4 / 0.04), 0.0])
+    across = np.array([0.0, 0.0, 1.0])
+    assert along @ operators[0] @ along == pytest.approx(24.6, abs=0.5)
+    assert across @ operators[0] @ across == pytest.approx(10.0, abs=0.1)
+    # finger 1: one sample (it never moved), too few to fit: the prior at its normal; finger 2
+    # never touched: zero
+    np.testing.assert_allclose(operators[1], unit_curvature([0, 0, 1.0], 10.0), atol=1e-15)
+    assert not operators[2].any()
+
+
+def test_a_lost_contact_starts_a_new_window():
+    """A finger lost for more than ``lost_ticks`` starts a new window when it touches again:
+    the old samples leave it. Slide the 30 readings of the test above (window: samples 3-14),
+    lose the contact for 9 ticks (lost_ticks 8), then slide the first 12 readings again 5 cm
+    away: by the same binning they make samples of readings [0], [1-3], [4-5], [6-7], [8-9],
+    [10-11], so the new window holds those 6 samples (6.1 mm of motion, 1.63 mm RMS, enough to
+    fit) and the second call fits them towards the first call's fit (the prior each call
+    carries forward). Had the old samples stayed, the window would hold 12 samples from two
+    places 5 cm apart."""
+    positions, normals = _window_readings()
+    memory = ContactMemory(3, lost_ticks=8, shapes=True)
+    idle = np.tile([0.0, 0.0, 1.0], (3, 1))
+
+    def slide(points, directions):
+        for r, n in zip(points, directions, strict=True):
+            memory.update(_sensed([r] * 3, [n] * 3, [True, False, False]))
+
+    slide(positions, normals)
+    memory.shape_operators(10.0)
+    first_fit = fit_shape_operator(
+        *_bin_means(positions, normals, _bins(30)[3:]), unit_curvature(normals[-1], 10.0)
+    )
+    for _ in range(9):
+        memory.update(_sensed(np.zeros((3, 3)), idle, [False] * 3))
+    moved = positions[:12] + np.array([0.0, 0.0, 0.05])
+    slide(moved, normals[:12])
+    window = _bin_means(moved, normals[:12], _bins(12))
+    expected = bounded(fit_shape_operator(*window, first_fit), CURVATURE_MAX)
+    np.testing.assert_allclose(memory.shape_operators(10.0)[0], expected, atol=1e-9)
+    stale = _bin_means(positions, normals, _bins(30)[9:])  # what a window kept across the loss
+    mixed = [np.concatenate([a, b]) for a, b in zip(stale, window, strict=True)]
+    assert np.abs(bounded(fit_shape_operator(*mixed, first_fit)) - expected).max() > 0.05
+
+
+def _bins(count: int) -> list[list[int]]:
+    """The readings of each sample of :func:`_window_readings`' first ``count`` (even) readings,
+    oldest first (test_shape_windows_sample_every_millimetre_average_the_bins_and_keep_twelve)."""
+    return [[0], [1, 2, 3], *([2 * j, 2 * j + 1] for j in range(2, count // 2))]
+
+
+def _bin_means(positions, normals, bins) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of ``bins``: mean points and renormalised mean normals."""
+    points = np.array([positions[b].mean(axis=0) for b in bins])
+    directions = np.array([normals[b].mean(axis=0) for b in bins])
+    return points, directions / np.linalg.norm(directions, axis=1, keepdims=True)

@@ -1,6 +1,7 @@
 """The hybrid layer's small terms one by one, with hand-computed expected values: the normal
 admittance law, the joint-position limit (damper box, avoidance push, stall check, clip), the
-posture pull and the pad-rolling rates. Exact arithmetic: tolerances are rounding (1e-12)."""
+posture pull, contact tracking's ``1 + Rκ`` factor and the pad-rolling rates. Exact arithmetic:
+tolerances are rounding (1e-12), except where a test says it runs the physics."""
 
 from __future__ import annotations
 
@@ -8,16 +9,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from graspsim.contact_sensing import SensedContacts
 from graspsim.kinematics import RobotKinematics
 from graspsim.posing import arm_configuration_for_palm, look_at_rotation
 from graspsim.qp import Configuration
 from graspsim.qp.limits import JointPositionLimit
 from graspsim.qp.limits.joint_position_limit import LIMIT_GAIN, LIMIT_MARGIN, PUSH_GAIN, ZONE
-from graspsim.qp.tasks import PadRollingTask, PostureTask
+from graspsim.qp.tasks import ContactTrackingTask, PadRollingTask, PostureTask
 from graspsim.qp.tasks.normal_admittance import NormalAdmittanceTask, admittance_speed
 from graspsim.qp.tasks.pad_rolling import PAD_FRONT
 from graspsim.robot_index import ARM_JOINTS
 from graspsim.scene import build_scene
+from graspsim.trial import TrialConfig, TrialRobot
 
 
 def test_admittance_backs_off_above_the_setpoint_and_presses_below_it():
@@ -140,3 +143,153 @@ def test_pad_rolling_turns_a_stray_contact_back_to_the_pad_front(configuration):
     task = PadRollingTask([frame], (centre - radius * front)[None], 1.0, dead_band)
     rate = task.rates(configuration)[0]
     assert np.all(np.isfinite(rate))
+
+
+def test_pad_rolling_about_an_axis_off_the_world_axes(configuration):
+    """A stray about an axis with a part along every world axis, so that each component of the
+    rolling rate is checked (the test above turns about world −x only).
+
+    In the fixture's pose F3's tip frame maps x → −y, y → −x, z → −z (world), so its pad front
+    s* = (−cos 30°, 0, sin 30°) (tip frame) is (0, 0.866, −0.5) in the world. Turn the contact
+    direction by θ = 50° about the unit axis a ⟂ s*, a = (y + b)/√2 with b = (sin 30°, 0,
+    cos 30°) the tip frame's other direction ⟂ s*: a = (0.3536, 0.7071, 0.6124) (tip frame),
+    (−0.7071, −0.3536, −0.6124) (world). Then s = cos θ s* + sin θ a × s*, s* × s = sin θ a, so
+    the rate is k (θ − θ_0) a = 1 · (50° − 35°) a = 0.2618 a = (−0.1851, −0.0926, −0.1603)
+    rad/s (world). About −a the rate is its negative. A sign error in one component of the
+    cross product changes that component by 0.19-0.37 rad/s."""
+    frame = configuration.kinematics.frame_id("f3_tip_site")
+    placement = configuration.placement(frame)
+    # the pose's tip frame is the signed permutation above to rounding (the IK's 1e-4 is in
+    # position; the rotation is the palm's look-at rotation)
+    permutation = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    np.testing.assert_allclose(placement.rotation, permutation, atol=1e-6)
+    radius, dead_band = 0.012, np.radians(35.0)
+    axis_tip = np.array([0.5, 1.0, np.cos(np.pi / 6)]) / np.sqrt(2.0)
+    assert abs(axis_tip @ PAD_FRONT) < 1e-15 and np.linalg.norm(axis_tip) == pytest.approx(1)
+    front = placement.rotation @ PAD_FRONT
+    hand_rate = np.radians(15.0) * np.array([-0.70711, -0.35355, -0.61237])
+    for sense in (1.0, -1.0):
+        axis = sense * placement.rotation @ axis_tip
+        s = pin.exp3(axis * np.radians(50.0)) @ front
+        contact = placement.translation + radius * s
+        task = PadRollingTask([frame], contact[None], 1.0, dead_band)
+        rate = task.rates(configuration)[0]
+        np.testing.assert_allclose(rate, sense * hand_rate, atol=1e-5)  # the hand numbers
+        np.testing.assert_allclose(rate, np.radians(15.0) * axis, atol=1e-12)
+        # turning the tip by ω dt moves the fixed contact over the pad by −ω × s dt: the stray
+        # shrinks at the rate's magnitude (d∠/dt = −|ω| for ω along s* × s)
+        moved = s - 1e-6 * np.cross(rate, s)
+        closer = np.arccos(s @ front) - np.arccos(moved @ front / np.linalg.norm(moved))
+        assert closer == pytest.approx(1e-6 * np.linalg.norm(rate), rel=1e-4)
+
+
+def test_contact_tracking_moves_the_pad_centre_at_one_plus_r_kappa(configuration):
+    """The pad centre runs on the surface offset by the pad radius R, so to slide the contact at
+    v on a surface of normal curvature κ it moves at (1 + Rκ) v. Two contacts, R = 12 mm:
+    F3 on a 40 mm radius (κ = 25 1/m): 1 + 0.012 · 25 = 1.3, v = (10, 0, 0) mm/s tangent to
+    n = (0, 0.6, 0.8): the centre at (13, 0, 0) mm/s; F1 on a 20 mm radius (κ = 50 1/m):
+    1 + 0.012 · 50 = 1.6, v = (0, 20, 0) mm/s on n = (0, 0, 1): (0, 32, 0) mm/s. A sign error
+    gives 0.7 and 0.4 (9 and 12 mm/s off), a dropped factor 1.0 (3 and 12 mm/s off), a factor
+    of the other contact 1.6 or 1.3 (6 mm/s off).
+
+    The task's objective is w Σ_i |P_i (J_i x − (1 + Rκ_i) v_i)|²; with the normal admittance
+    at the same weight (v_n = 0) it is the point task w Σ_i |J_i x − (1 + Rκ_i) v_i|², whose
+    minimum-norm minimiser moves each centre at exactly that (6 rows, 11 joints: consistent)."""
+    frames = [configuration.kinematics.frame_id(f"{f}_tip_site") for f in ("f3", "f1")]
+    normals = np.array([[0.0, 0.6, 0.8], [0.0, 0.0, 1.0]])
+    velocities = np.array([[0.01, 0.0, 0.0], [0.0, 0.02, 0.0]])
+    kappa = np.array([25.0, 50.0])
+    task = ContactTrackingTask(frames, velocities, normals, kappa, 0.012, weight=2.0)
+    objective = task.objective(configuration)
+    jacobians = [configuration.frame_jacobian(frame)[:3] for frame in frames]
+    centre_velocities = np.array([[0.013, 0.0, 0.0], [0.0, 0.032, 0.0]])  # (1 + Rκ) v, by hand
+    projected = [(np.eye(3) - np.outer(n, n)) @ j for n, j in zip(normals, jacobians, strict=True)]
+    np.testing.assert_allclose(objective.hessian, 2.0 * sum(p.T @ p for p in projected), atol=1e-15)
+    expected_linear = -2.0 * sum(
+        j.T @ v for j, v in zip(jacobians, centre_velocities, strict=True)
+    )  # P v = v: both v are tangent
+    np.testing.assert_allclose(objective.linear, expected_linear, atol=1e-15)
+    # The point task's minimiser moves the centres at (1 + Rκ) v.
+    admittance = NormalAdmittanceTask(frames, normals, np.zeros(2), weight=2.0)
+    point = [task.objective(configuration), admittance.objective(configuration)]
+    hessian = sum(o.hessian for o in point)
+    linear = sum(o.linear for o in point)
+    x = np.linalg.lstsq(hessian, -linear, rcond=1e-10)[0]
+    for jacobian, expected in zip(jacobians, centre_velocities, strict=True):
+        np.testing.assert_allclose(jacobian @ x, expected, atol=1e-9)
+    # With κ = 0 or R = 0 the factor is 1 (the degenerate case the hybrid layer's other tests
+    # use): the centre moves with the contact.
+    flat = ContactTrackingTask(frames, velocities, normals, np.zeros(2), 0.012, weight=2.0)
+    np.testing.assert_allclose(
+        flat.objective(configuration).linear,
+        -2.0 * sum(j.T @ v for j, v in zip(jacobians, velocities, strict=True)),
+        atol=1e-15,
+    )
+
+
+#: The realised-velocity check: a 40 mm radius (κ = 25 1/m) under F3's pad (R = 12 mm), the
+#: contact commanded at 10 mm/s along the surface.
+OBJECT_RADIUS, CONTACT_SPEED = 0.04, 0.01
+
+
+def test_the_trial_robot_realises_the_pad_centre_velocity_one_plus_r_kappa():
+    """One finger's contact on a 40 mm sphere, fed to the trial's robot through its contact
+    memory and ``TrialRobot.track`` (the per-tick hybrid layer of every trial), with the hand
+    in free air so that the physics realises what the QP commands.
+
+    Expected by hand: the memory saw the contact slide along a great circle of the sphere, so
+    Δn = Δr / 40 mm exactly and its curvature along the motion is κ = 25 1/m; the pad radius is
+    the model's R = 12 mm, so the pad centre must move at (1 + Rκ) v = 1.3 v = 13 mm/s along the
+    commanded direction and not along the normal (the sensed force is the 1 N setpoint).
+    The QP's command: 1.3 to 1e-3 (the posture and damping terms cost it 6e-5, measured). The
+    realised motion of F3's tip site in MuJoCo over ticks 10-40 (0.6 s, after the servos'
+    step transient: 1.58 at tick 4): measured 1.296, so within 0.05 of 1.3; a dropped factor
+    gives 1.0, a sign error 0.7, both 6 tolerances or more away. Normal drift: measured 1 % of
+    v, bound 5 %."""
+    robot = TrialRobot(TrialConfig(object="towel_roll", noise=False), np.random.default_rng(0))
+    palm = pin.SE3(look_at_rotation(np.array([0.0, 0.0, -1.0])), np.array([0.45, -0.3, 0.45]))
+    arm, error = arm_configuration_for_palm(robot.kin, palm)
+    assert error < 1e-4
+    robot.scene.reset(arm)
+    robot.hold(arm, 0.0)
+    robot.settle(0.2)
+    assert robot.sensor.radius == 0.012  # the model's pad
+    finger = 2  # F3
+    frame = robot.tip_frames[finger]
+    site = robot.model.site("f3_tip_site").id
+    robot.configuration.update(robot.q_target)
+    placement = robot.configuration.placement(frame)
+    # The contact at the pad's front; the object's outward normal opposes the pad's.
+    front = placement.rotation @ PAD_FRONT
+    normal = -front
+    centre = placement.translation + robot.sensor.radius * front - OBJECT_RADIUS * normal
+    direction = np.cross(normal, placement.rotation @ np.array([0.0, 1.0, 0.0]))
+    direction /= np.linalg.norm(direction)
+    turn = np.cross(normal, direction)  # the great circle's axis
+
+    def sensed(angle: float) -> SensedContacts:
+        positions, normals = np.zeros((3, 3)), np.tile([0.0, 0.0, 1.0], (3, 1))
+        normals[finger] = pin.exp3(turn * angle) @ normal
+        positions[finger] = centre + OBJECT_RADIUS * normals[finger]
+        active = np.arange(3) == finger
+        return SensedContacts(positions, normals, active * 1.0, -normals, np.zeros(3), active)
+
+    for k in range(-20, 1):  # 1 mm steps towards the present contact
+        robot.contact_memory.update(sensed(k * 1e-3 / OBJECT_RADIUS))
+    kappa = robot.contact_memory.curvature_along(np.array([finger]), direction[None])[0]
+    assert kappa == pytest.approx(25.0, rel=1e-9)
+    tangential = np.zeros((3, 3))
+    tangential[finger] = CONTACT_SPEED * direction
+    positions = [robot.data.site_xpos[site].copy()]
+    for tick in range(40):
+        robot.track(sensed(0.0), tangential)
+        assert robot.avoidance_rows == 0  # free air: nothing but the tasks shapes the motion
+        command = robot.configuration.frame_jacobian(frame)[:3] @ robot.q_velocity
+        if tick == 0:
+            assert command @ direction / CONTACT_SPEED == pytest.approx(1.3, abs=1e-3)
+            assert abs(command @ normal) < 1e-6
+        robot.step()
+        positions.append(robot.data.site_xpos[site].copy())
+    realised = (positions[40] - positions[10]) / (30 * robot.dt)
+    assert realised @ direction / CONTACT_SPEED == pytest.approx(1 + 0.012 * 25.0, abs=0.05)
+    assert abs(realised @ normal) < 0.05 * CONTACT_SPEED
