@@ -46,13 +46,16 @@ def checkout_root() -> Path | None:
 def _models_dir() -> Path:
     try:
         folder = resources.files(MODELS_PACKAGE)
-    except ModuleNotFoundError:
+    except ModuleNotFoundError as error:
+        if error.name != MODELS_PACKAGE:
+            raise
         # A checkout on sys.path that is not installed, or installed editable before
         # graspsim.models existed: its own models/ is the source.
         root = checkout_root()
         if root is None:
             raise ModuleNotFoundError(
-                f"{MODELS_PACKAGE} (the MJCF files) is missing from this install of graspsim"
+                f"{MODELS_PACKAGE} (the MJCF files) is missing from this install of graspsim",
+                name=MODELS_PACKAGE,
             ) from None
         return root / "models"
     if not isinstance(folder, Path):
