@@ -73,7 +73,10 @@ def test_the_package_list_names_every_package_of_the_source_tree() -> None:
     for top in ("graspsim", "controllers", "experiments"):
         for init in (ROOT / top).rglob("__init__.py"):
             found.add(".".join(init.parent.relative_to(ROOT).parts))
-    assert listed == found
+    assert not found - listed, (
+        f"add {sorted(found - listed)} to [tool.setuptools] packages in pyproject.toml"
+    )
+    assert not listed - found, f"{sorted(listed - found)} listed in pyproject.toml do not exist"
     assert all((_package_folder(p) / "__init__.py").is_file() for p in listed)
 
 
