@@ -82,9 +82,11 @@ def test_the_package_list_names_every_package_of_the_source_tree() -> None:
 
 def test_the_models_are_found_through_the_installed_package() -> None:
     assert MODELS_DIR == ROOT / "models", "an editable install of this checkout is expected"
-    assert Path(str(resources.files(MODELS_PACKAGE))) == MODELS_DIR, (
-        "graspsim.models is not installed: reinstall (pip install -e . --no-deps)"
-    )
+    try:
+        folder = resources.files(MODELS_PACKAGE)
+    except ModuleNotFoundError:
+        pytest.fail("graspsim.models is not installed: reinstall (pip install -e . --no-deps)")
+    assert folder == MODELS_DIR
     assert checkout_root() == ROOT
     assert {"scene.xml", "wam_bhand.xml", "table.xml"} <= _model_files()
     missing = _needed_model_files() - _model_files()
