@@ -24,20 +24,20 @@ PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 SETUPTOOLS = PYPROJECT["tool"]["setuptools"]
 
 
-def _package_folder(package: str) -> Path:
+def _package_folder(package: str, root: Path = ROOT) -> Path:
     """The source folder of ``package`` under pyproject.toml's package-dir mapping."""
     mapped = SETUPTOOLS.get("package-dir", {})
     parts = package.split(".")
     for i in range(len(parts), 0, -1):
         prefix = ".".join(parts[:i])
         if prefix in mapped:
-            return ROOT / mapped[prefix] / Path(*parts[i:])
-    return ROOT / Path(*parts)
+            return root / mapped[prefix] / Path(*parts[i:])
+    return root / Path(*parts)
 
 
-def _model_files() -> set[str]:
+def _model_files(root: Path = ROOT) -> set[str]:
     """The files of models/ (paths relative to it) that the package-data globs ship."""
-    models = ROOT / "models"
+    models = root / "models"
     return {
         path.relative_to(models).as_posix()
         for glob in SETUPTOOLS["package-data"][MODELS_PACKAGE]
@@ -46,10 +46,10 @@ def _model_files() -> set[str]:
     }
 
 
-def _needed_model_files() -> set[str]:
+def _needed_model_files(root: Path = ROOT) -> set[str]:
     """What the scene needs of models/: every MJCF file and every asset file one references
     (relative to the compiler's meshdir/texturedir/assetdir)."""
-    models = ROOT / "models"
+    models = root / "models"
     needed = set()
     for mjcf in models.rglob("*.xml"):
         needed.add(mjcf.relative_to(models).as_posix())
@@ -110,7 +110,8 @@ def test_the_wheel_carries_the_models_and_every_module(tmp_path: Path) -> None:
         pytest.skip(f"building needs setuptools>=68 in this environment (found {version})")
     # Build from a copy of what the build reads, not in the checkout: an in-place build writes
     # build/ and *.egg-info there (concurrent runs would race) and a stale build/lib could
-    # hide a missing file.
+    # hide a missing file. What the wheel must hold is read from the copy (others may be
+    # adding files to the checkout meanwhile).
     source = tmp_path / "source"
     source.mkdir()
     for name in ("pyproject.toml", PYPROJECT["project"]["readme"], "MANIFEST.in"):
@@ -134,13 +135,13 @@ def test_the_wheel_carries_the_models_and_every_module(tmp_path: Path) -> None:
     (wheel,) = wheels.glob("graspsim-*.whl")
     with zipfile.ZipFile(wheel) as archive:
         names = set(archive.namelist())
-        for name in sorted(_model_files() | _needed_model_files()):
+        for name in sorted(_model_files(source) | _needed_model_files(source)):
             member = f"graspsim/models/{name}"
             assert member in names, f"{member} missing from the wheel"
-            assert archive.read(member) == (ROOT / "models" / name).read_bytes()
+            assert archive.read(member) == (source / "models" / name).read_bytes()
     assert "graspsim/models/__init__.py" in names
     assert not any(name.startswith("models/") for name in names), "models/ is not top-level"
     for package in SETUPTOOLS["packages"]:
-        for module in _package_folder(package).glob("*.py"):
+        for module in _package_folder(package, source).glob("*.py"):
             member = "/".join([*package.split("."), module.name])
             assert member in names, f"{member} missing from the wheel"
