@@ -11,10 +11,21 @@ import pytest
 from graspsim.orientation import hand_orientation
 from graspsim.trial import TrialConfig, run_trial
 
-#: A towel-roll start at 0.74 rad (below π/4): without avoidance the top finger's distal link
-#: hits the roll at tick 167; with it the trial converges orthogonal to the axis (465 ticks).
-SMALL_ANGLE_SEED = 3
+#: Towel-roll starts below π/4 (0.74, 0.43, 0.48, 0.14 rad), in the order tried. On this machine
+#: the first, seed 3, shows it: without avoidance F3's distal link hits the roll at tick 167,
+#: with avoidance the trial converges orthogonal to the axis (432 ticks). Which start does
+#: differs between machines, so the test takes the first that does. Per small-angle start,
+#: P(a distal link hits without avoidance and the start converges with it) ≈ 0.8 (seeds 0-19,
+#: 2026-12-15: 4 of their 5 small-angle starts; the fifth, 0.41 rad, times out both ways), so
+#: all four fail with probability ≈ 0.2⁴ = 2e-3 under numerical noise alone; ≈ 6 % if it were
+#: as low as 0.5.
+SMALL_ANGLE_STARTS = (3, 18, 5, 9)
 START_SEEDS = range(40)
+#: The start tests below count starts (placement and closing, no control: ``max_ticks=1``) on
+#: either side of thresholds. They hold on any machine: the starts of seeds 0-39 differ by at
+#: most 5e-7 rad between OpenBLAS's Haswell and Sandybridge kernels (``OPENBLAS_CORETYPE``,
+#: measured 2026-12-15; 3e-13 rad for three contacts), and the start nearest a threshold is
+#: 5.7e-3 rad from it (π/8; π/4: 1.8e-2, 3π/8: 4.7e-2), 10⁴ times as far.
 
 
 @pytest.fixture(scope="module")
@@ -56,16 +67,25 @@ def test_three_contact_starts_stay_centred_near_one_radian():
 
 
 def test_a_small_angle_start_collides_without_avoidance_and_converges_with_it():
+    """The same small-angle start (the same draw: the starts agree within 0.05 rad, the
+    whole-hand-aware close lands the pads a little differently) stops on a distal link's
+    contact with the paper's procedure and converges orthogonal to the axis with avoidance, for
+    the first of SMALL_ANGLE_STARTS that does (see there). Every link contact of the full-size
+    runs without avoidance is a distal link's (29 of 29), so that is asserted of each."""
     config = TrialConfig(object="towel_roll", contacts=2, validate=False)
-    paper = run_trial(
-        TrialConfig(object="towel_roll", contacts=2, validate=False, avoidance=False),
-        SMALL_ANGLE_SEED,
-    )
-    assert paper.orientation_initial < math.pi / 4
-    assert paper.outcome == "palm_collision"
-    assert "distal_link" in paper.reason  # the record names the link
-    record = run_trial(config, SMALL_ANGLE_SEED)
-    # The same draw; the whole-hand-aware close lands the pads a little differently.
-    assert record.orientation_initial == pytest.approx(paper.orientation_initial, abs=0.05)
-    assert record.outcome == "converged"
-    assert abs(record.orientation_final - math.pi / 2) < 0.2
+    paper_config = TrialConfig(object="towel_roll", contacts=2, validate=False, avoidance=False)
+    tried = []
+    for seed in SMALL_ANGLE_STARTS:
+        paper = run_trial(paper_config, seed)
+        assert paper.orientation_initial < math.pi / 4, seed
+        if paper.outcome != "palm_collision":
+            tried.append(f"seed {seed}: {paper.outcome} without avoidance")
+            continue
+        assert "distal_link" in paper.reason, (seed, paper.reason)  # the record names the link
+        record = run_trial(config, seed)
+        assert record.orientation_initial == pytest.approx(paper.orientation_initial, abs=0.05)
+        if record.outcome == "converged":
+            assert abs(record.orientation_final - math.pi / 2) < 0.2
+            return
+        tried.append(f"seed {seed}: collided without avoidance, {record.outcome} with it")
+    pytest.fail("no small-angle start showed it: " + "; ".join(tried))
