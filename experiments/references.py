@@ -1,29 +1,38 @@
-"""The regression references of ``tests/test_experiments_regression.py``: reduced runs of every
-experiment under both procedures, and their regeneration.
+"""The regression references of ``tests/test_experiments_regression.py`` and the reduced runs
+they are compared with.
 
-    python -m experiments.batch --regenerate-references
+A reference is a run of :data:`REFERENCE_TRIALS` seeds (0, 1, ...) of each experiment of
+:data:`REGRESSION_EXPERIMENTS`, kept per seed (outcome, ticks, initial and final orientation) with
+the platform it was made on (:func:`graspsim.fingerprint.platform_fingerprint`). The suite runs
+the first :data:`REGRESSION_TRIALS` seeds and compares them statistically
+(:mod:`graspsim.batch.regression_checks`), and seed by seed where the platform is the
+reference's. Regenerate after a deliberate change of the trial, from a checkout:
+
+    python -m experiments.regression --regenerate
 """
 
 from __future__ import annotations
 
-import sys
+import json
 from pathlib import Path
 
 from experiments.batch import run_batch
-from experiments.cli import (
-    OneLineParser,
-    add_executor_arguments,
-    add_workers_argument,
-    executor_from_args,
-)
 from experiments.pool import TrialRunner
 from experiments.records import RECORDS, latest, read_records, write_json
-from experiments.summary import Experiment
+from experiments.summary import TARGET_ORIENTATION, Experiment
+from graspsim.batch.regression_checks import CheckResult, check_run
+from graspsim.fingerprint import platform_fingerprint
+from graspsim.model_files import checkout_root
 from graspsim.trial import TrialConfig
 
-REFERENCE_DIR = Path(__file__).resolve().parent.parent / "tests" / "reference"
+#: The checkout this module runs from (the references live in its tests/; an installed
+#: package has none, and never writes into its install folder).
+CHECKOUT = checkout_root()
+REFERENCE_DIR = (CHECKOUT or Path(__file__).resolve().parent.parent) / "tests" / "reference"
+REGENERATE = "python -m experiments.regression --regenerate"
 
-#: The reduced runs of tests/test_experiments_regression.py: seeds 0..REGRESSION_TRIALS-1.
+#: Seeds of a reference run, and of the suite's reduced run (the reference's first ones).
+REFERENCE_TRIALS = 40
 REGRESSION_TRIALS = 10
 REGRESSION_EXPERIMENTS = {
     "towel_roll_2": TrialConfig(object="towel_roll", contacts=2),
@@ -37,80 +46,93 @@ REGRESSION_EXPERIMENTS = {
 }
 
 
-def regression_experiment(name: str) -> Experiment:
-    return Experiment(name, REGRESSION_EXPERIMENTS[name], REGRESSION_TRIALS, seed=0)
+class NotACheckout(RuntimeError):
+    """The references can only be written into a checkout of the repository."""
+
+
+def trial_summary(record: dict) -> dict:
+    """What a reference keeps of a trial."""
+    return {
+        "seed": record["seed"],
+        "outcome": record["outcome"],
+        "ticks": record["ticks"],
+        "orientation_initial": record.get("orientation_initial"),
+        "orientation_final": record.get("orientation_final"),
+    }
 
 
 def reference_of(summary: dict, records: list[dict]) -> dict:
-    """What a regression reference keeps of a reduced run."""
+    """What a regression reference keeps of a reference run."""
     by_seed = latest(records)
-    ordered = [by_seed[seed] for seed in sorted(by_seed)]
     return {
         "experiment": summary["experiment"],
-        "regenerate": "python -m experiments.batch --regenerate-references",
+        "regenerate": REGENERATE,
+        "platform": platform_fingerprint(),
         "bin_edges": summary["orientation"]["bin_edges"],
         "initial": summary["orientation"]["initial"],
         "final": summary["orientation"]["final"],
         "outcomes": summary["outcomes"],
-        "trials": [
-            {
-                "seed": r["seed"],
-                "outcome": r["outcome"],
-                "ticks": r["ticks"],
-                "orientation_final": r.get("orientation_final"),
-            }
-            for r in ordered
-        ],
+        "trials": [trial_summary(by_seed[seed]) for seed in sorted(by_seed)],
     }
 
 
-def run_regression(
-    name: str, out: Path, workers: int = 2, executor: TrialRunner | None = None
+def load_reference(name: str) -> dict:
+    return json.loads((REFERENCE_DIR / f"{name}.json").read_text())
+
+
+def run_reduced(
+    name: str,
+    out: Path,
+    workers: int = 2,
+    executor: TrialRunner | None = None,
+    trials: int = REGRESSION_TRIALS,
+    seed: int = 0,
+    config: TrialConfig | None = None,
+    quiet: bool = True,
 ) -> tuple[dict, list[dict]]:
-    """A reduced run into ``out`` (no figures); returns (summary, records)."""
+    """A run of ``trials`` seeds of experiment ``name`` (its configuration, or ``config``) with
+    base seed ``seed`` into ``out`` (no figures); returns (summary, records by seed)."""
+    experiment = Experiment(name, config or REGRESSION_EXPERIMENTS[name], trials, seed=seed)
     summary = run_batch(
-        regression_experiment(name),
-        out,
-        workers=workers,
-        quiet=True,
-        figures=False,
-        executor=executor,
+        experiment, out, workers=workers, quiet=quiet, figures=False, executor=executor
     )
-    return summary, read_records(Path(out) / RECORDS)
+    by_seed = latest(read_records(Path(out) / RECORDS))
+    return summary, [trial_summary(by_seed[s]) for s in sorted(by_seed)]
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(
-        prog="python -m experiments.batch",
-        description="The experiments' batch runner. Run experiments with experiments.towel_roll, "
-        "experiments.bottles or experiments.compare; this command regenerates the regression "
-        "references in tests/reference/ of the repository.",
-    )
-    parser.add_argument(
-        "--regenerate-references",
-        action="store_true",
-        help=f"rerun the reduced runs (seeds 0..{REGRESSION_TRIALS - 1} of each experiment) "
-        "and overwrite tests/reference/*.json",
-    )
-    add_workers_argument(parser)
-    add_executor_arguments(parser)
-    args = parser.parse_args(argv)
-    if not args.regenerate_references:
-        parser.error("nothing to do: pass --regenerate-references (see --help)")
-    executor = executor_from_args(parser, args)
+def checks(name: str, records: list[dict], reference: dict | None = None) -> list[CheckResult]:
+    """The statistical checks of a reduced run's trial ``records`` of experiment ``name``."""
+    reference = reference or load_reference(name)
+    target, tolerance = TARGET_ORIENTATION[REGRESSION_EXPERIMENTS[name].contacts]
+    return check_run(reference["trials"], records, target, tolerance)
+
+
+def regenerate(
+    workers: int = 2, executor: TrialRunner | None = None, scratch: Path | None = None
+) -> list[Path]:
+    """Rerun the reference runs and write ``tests/reference/*.json`` of the checkout; raises
+    :class:`NotACheckout` from an installed package (it never writes into its install)."""
     import tempfile
 
+    if CHECKOUT is None:
+        raise NotACheckout(
+            "the references live in a checkout's tests/reference/, and this is an installed "
+            "package: run python -m experiments.regression --regenerate from a clone"
+        )
     REFERENCE_DIR.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
+    written = []
+    with tempfile.TemporaryDirectory(dir=scratch) as tmp:
         for name in REGRESSION_EXPERIMENTS:
-            summary, records = run_regression(name, Path(tmp) / name, args.workers, executor)
-            path = REFERENCE_DIR / f"{name}.json"
-            write_json(path, reference_of(summary, records))
-            print(
-                f"{path}: outcomes {summary['outcomes']}, final {summary['orientation']['final']}"
+            out = Path(tmp) / name
+            summary = run_batch(
+                Experiment(name, REGRESSION_EXPERIMENTS[name], REFERENCE_TRIALS, seed=0),
+                out,
+                workers=workers,
+                quiet=False,
+                figures=False,
+                executor=executor,
             )
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+            path = REFERENCE_DIR / f"{name}.json"
+            write_json(path, reference_of(summary, read_records(out / RECORDS)))
+            written.append(path)
+    return written

@@ -17,6 +17,9 @@ crash, keeps its last record). Columns:
   ``orientation_initial``, ..., ``epsilon``, ``wall_s``, ``reason``), null numbers as NaN;
 - ``lift_held``, ``lift_slip_m``, ``lift_slip_rad``, ``lift_lifted_m``, ``lift_reason``
   (NaN / <NA> where no lift test ran);
+- ``object_motion_<field>`` (:data:`graspsim.ground_truth.OBJECT_MOTION_FIELDS`: the object's
+  translation, tilt, yaw and largest tilt during synthesis, ``tipped``, the net horizontal
+  force of the fingertips; ground truth);
 - per finger ``f1``, ``f2``, ``f3``: ``final_contacts_<finger>_{position,normal,force}_{x,y,z}``
   and the same for ``initial_contacts`` (object frame, ground truth; NaN for a finger that
   did not touch), and ``final_contacts_count``, ``initial_contacts_count``;
@@ -51,13 +54,14 @@ import pandas as pd
 
 from experiments.cli import OneLineParser, config_fields, output_path
 from experiments.records import RECORDS, BatchError, read_records
+from graspsim.ground_truth import OBJECT_MOTION_FIELDS
 from graspsim.robot_index import FINGERS
 from graspsim.trial import TrialRecord
 from graspsim.trial.lift import LiftResult
 
 #: The record fields that do not become columns of :func:`load` (``history`` is
 #: :func:`load_history`'s; ``trace`` in a record is the trace file's name and stays).
-_NESTED = ("history", "lift", "initial_contacts", "final_contacts")
+_NESTED = ("history", "lift", "initial_contacts", "final_contacts", "object_motion")
 _AXES = ("x", "y", "z")
 _CONTACT_VECTORS = ("position", "normal", "force")
 
@@ -149,6 +153,9 @@ def _flat(record: dict) -> dict:
             flat.update(_lift(value))
         elif key in ("initial_contacts", "final_contacts"):
             flat.update(_contacts(value, key))
+        elif key == "object_motion":
+            flat.update({f"object_motion_{name}": None for name in OBJECT_MOTION_FIELDS})
+            flat.update({f"object_motion_{name}": v for name, v in (value or {}).items()})
         elif key != "history":
             flat[key] = value
     return flat
@@ -191,6 +198,8 @@ def _schema() -> dict[str, str | None]:
         schema[f.name] = _dtype(record_hints[f.name])
     for name, hint in typing.get_type_hints(LiftResult).items():
         schema[f"lift_{name}"] = _dtype(hint)
+    for name, kind in OBJECT_MOTION_FIELDS.items():
+        schema[f"object_motion_{name}"] = _dtype(kind)
     for prefix in ("initial_contacts", "final_contacts"):
         schema[f"{prefix}_count"] = "Int64"
         for finger in FINGERS:
@@ -250,7 +259,7 @@ def _column_order() -> list[str]:
     schema = _schema()
     order = []
     for f in fields(TrialRecord):
-        if f.name in ("initial_contacts", "final_contacts", "lift"):
+        if f.name in ("initial_contacts", "final_contacts", "lift", "object_motion"):
             order.extend(c for c in schema if c.startswith(f"{f.name}_"))
         elif f.name not in ("history", "trace"):
             order.append(f.name)

@@ -94,3 +94,63 @@ def collisions(scene: Scene) -> Collisions:
 def object_axis(scene: Scene) -> np.ndarray:
     """World direction of the object's major axis (its body z)."""
     return scene.data.xmat[scene.object_body].reshape(3, 3)[:, 2].copy()
+
+
+#: Tilt (rad) past which the object counts as tipped over.
+TIPPED_TILT = np.radians(20.0)
+
+
+#: The fields of :meth:`ObjectMotion.to_json` and their types (the results' columns
+#: ``object_motion_<field>``).
+OBJECT_MOTION_FIELDS = {
+    "translation_m": float,
+    "tilt_rad": float,
+    "yaw_rad": float,
+    "max_tilt_rad": float,
+    "tipped": bool,
+    "net_horizontal_force_median_n": float,
+    "net_horizontal_force_max_n": float,
+}
+
+
+class ObjectMotion:
+    """How the object moved from a start (the control start): for the record only.
+
+    :meth:`update` once per tick keeps the largest tilt and the largest net force the fingertips
+    apply to the object (horizontal part, the part its support resists by friction and its
+    footprint); :meth:`to_json` gives the translation (m), tilt (rad, the angle between the
+    object's major axis now and at the start), yaw (rad, about the start's major axis), the
+    largest tilt, ``tipped`` (largest tilt > 20°) and the net-force figures (N).
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        data, body = scene.data, scene.object_body
+        self.position0 = data.xpos[body].copy()
+        self.rotation0 = data.xmat[body].reshape(3, 3).copy()
+        self.max_tilt = 0.0
+        self.net_forces: list[float] = []
+
+    def _tilt(self) -> float:
+        axis = self.scene.data.xmat[self.scene.object_body].reshape(3, 3)[:, 2]
+        return float(np.arccos(np.clip(axis @ self.rotation0[:, 2], -1.0, 1.0)))
+
+    def update(self, truth: TrueContacts) -> None:
+        self.max_tilt = max(self.max_tilt, self._tilt())
+        net = -truth.forces.sum(axis=0)  # the fingertips' force on the object
+        self.net_forces.append(float(np.hypot(net[0], net[1])))
+
+    def to_json(self) -> dict:
+        data, body = self.scene.data, self.scene.object_body
+        rotation = data.xmat[body].reshape(3, 3)
+        relative = self.rotation0.T @ rotation
+        forces = np.asarray(self.net_forces) if self.net_forces else np.zeros(1)
+        return {
+            "translation_m": float(np.linalg.norm(data.xpos[body] - self.position0)),
+            "tilt_rad": self._tilt(),
+            "yaw_rad": float(np.arctan2(relative[1, 0], relative[0, 0])),
+            "max_tilt_rad": self.max_tilt,
+            "tipped": bool(self.max_tilt > TIPPED_TILT),
+            "net_horizontal_force_median_n": float(np.median(forces)),
+            "net_horizontal_force_max_n": float(forces.max()),
+        }

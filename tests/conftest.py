@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+# isort: off
+import graspsim  # noqa: F401  (first: pins the BLAS kernels before numpy loads)
+
+# isort: on
 import mujoco
 import numpy as np
 import pytest

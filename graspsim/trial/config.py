@@ -66,6 +66,15 @@ class TrialConfig:
     control_hz: float = 50.0
     max_ticks: int = 3000
     force_setpoint: float = 1.0
+    #: The grip's budget (graspsim/trial/support_budget.py): the tipping moment (N·m) the sensed
+    #: contact forces may exert about the object's base while the grasp is out of equilibrium
+    #: (0: off, every contact at ``force_setpoint``), and the lowest setpoint it may scale to (N).
+    support_moment_budget: float = 0.0
+    min_force_setpoint: float = 0.25
+    #: Regulate the grasp's total pressing force in the balanced pattern (the lift's grip,
+    #: :func:`graspsim.trial.robot.grip_speeds`) during synthesis too, instead of each contact to
+    #: its own setpoint: a free object pushed between the fingers is then not chased by both.
+    balanced_grip: bool = False
     admittance_gain: float = 0.005
     speed_gain: float = 0.03
     speed_cap: float = 0.02
@@ -108,6 +117,10 @@ class TrialConfig:
     object_scale: float = 1.0
     #: Factor on the object's mass (and inertia), shape kept.
     mass_scale: float = 1.0
+    #: Added to every robot joint angle (rad) when control starts: a last-bit perturbation
+    #: (e.g. 1e-12) that measures how the regression's checks fare under pure numerical noise
+    #: (experiments/regression.py); 0 leaves the trial as it was.
+    state_jitter: float = 0.0
 
     def __post_init__(self) -> None:
         object_spec(self.object)
@@ -119,7 +132,17 @@ class TrialConfig:
             raise ValueError(
                 f"curvature must be one of {', '.join(CURVATURE_SOURCES)}, got {self.curvature!r}"
             )
-        for name in ("control_hz", "force_setpoint", "speed_gain", "speed_cap"):
+        if not (np.isfinite(self.support_moment_budget) and self.support_moment_budget >= 0):
+            raise ValueError(
+                f"support_moment_budget must be >= 0 N·m, got {self.support_moment_budget!r}"
+            )
+        for name in (
+            "control_hz",
+            "force_setpoint",
+            "min_force_setpoint",
+            "speed_gain",
+            "speed_cap",
+        ):
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
@@ -134,6 +157,8 @@ class TrialConfig:
 
     def _check_perturbations(self) -> None:
         """ValueError unless the perturbation fields (the robustness sweep's) are in range."""
+        if not (isinstance(self.state_jitter, int | float) and np.isfinite(self.state_jitter)):
+            raise ValueError(f"state_jitter must be a finite number, got {self.state_jitter!r}")
         for name in ("noise_scale", "bias_drift"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):

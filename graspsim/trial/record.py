@@ -53,6 +53,8 @@ class TrialRecord:
     oracle_curvature: bool = False
     curvature: str | None = None
     history: dict[str, list[float]] = field(default_factory=dict)
+    #: The object's motion during synthesis (graspsim.ground_truth.ObjectMotion; ground truth).
+    object_motion: dict = field(default_factory=dict)
     trace: list[dict] = field(default_factory=list, repr=False)
 
     @classmethod

@@ -41,6 +41,7 @@ from graspsim.qp.tasks import (
 from graspsim.robot_index import ARM_JOINTS, FINGERS
 from graspsim.scene import Scene, SceneConfig, build_scene
 from graspsim.trial.config import TrialConfig, substeps
+from graspsim.trial.support_budget import SupportBudget
 
 #: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
@@ -102,6 +103,12 @@ class TrialRobot:
             model.actuator_gainprm[:, 0]
         )
         self._build_hybrid_layer()
+        # The object's base centre as placed (vision): the support the grip's budget protects.
+        table = self.scene.config
+        base = np.array([*table.object_xy, table.table_pos[2]])
+        self.budget = SupportBudget(
+            config.force_setpoint, config.min_force_setpoint, config.support_moment_budget, base
+        )
 
     def _build_hybrid_layer(self) -> None:
         """The QP's configuration, solver, and the limits and fixed tasks of every tick."""
@@ -182,9 +189,22 @@ class TrialRobot:
         normals = memory.normals[tracked]
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
         if squeeze is None:
-            speeds = admittance_speed(
-                pressing, cfg.force_setpoint, cfg.admittance_gain, cfg.normal_speed_cap
+            # A lost contact goes back in at the nominal setpoint's speed, however light the
+            # budget keeps the touching ones.
+            setpoints = np.where(
+                sensed.active[tracked], self.budget.update(sensed), cfg.force_setpoint
             )
+            if cfg.balanced_grip:
+                speeds = grip_speeds(
+                    pressing,
+                    np.full(len(tracked), self.budget.effective),
+                    cfg.admittance_gain,
+                    cfg.normal_speed_cap,
+                )
+            else:
+                speeds = admittance_speed(
+                    pressing, setpoints, cfg.admittance_gain, cfg.normal_speed_cap
+                )
         else:
             speeds = grip_speeds(
                 pressing, squeeze[tracked], cfg.admittance_gain, cfg.normal_speed_cap

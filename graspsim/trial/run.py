@@ -107,6 +107,8 @@ def _run(
         if preparation.stop is not None:
             synthesis.outcome, synthesis.reason = preparation.stop.outcome, preparation.stop.reason
         else:
+            if config.state_jitter:
+                robot.data.qpos[robot.robot.robot_qpos] += config.state_jitter
             synthesis = synthesize(robot, spec, law_params, observers)
     history = synthesis.history
     last = {key: (values[-1] if values else float("nan")) for key, values in history.items()}
@@ -140,5 +142,6 @@ def _run(
         oracle_curvature=oracle_curvature(config),
         curvature=curvature_source(config),
         history=history,
+        object_motion=synthesis.object_motion,
         trace=synthesis.trace,
     )

@@ -13,7 +13,7 @@ import numpy as np
 from controllers import LawSpec, distribute_velocities
 from graspsim.contact_sensing import SensedContacts
 from graspsim.grasp_contacts import grasp_contacts
-from graspsim.ground_truth import true_contacts
+from graspsim.ground_truth import ObjectMotion, true_contacts
 from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.robot_index import FINGERS
 from graspsim.trial.outcome import Outcome, check_stop
@@ -46,6 +46,8 @@ class SynthesisResult:
         }
     )
     trace: list[dict] = field(default_factory=list)
+    #: The object's motion from the control start (ground truth, :class:`ObjectMotion`).
+    object_motion: dict = field(default_factory=dict)
 
 
 def synthesize(
@@ -75,6 +77,7 @@ def synthesize(
     converged_for = lost_for = at_limit_for = blocked_for = 0
     blocked_from = np.inf
     clock = time.perf_counter
+    motion = ObjectMotion(robot.scene)
     for observer in observers:
         observer.control_started(robot.model, robot.data)
     for tick in range(1, cfg.max_ticks + 1):
@@ -96,7 +99,7 @@ def synthesize(
         lost_for = lost_for + 1 if grasp is None else 0
         if lost_for > cfg.lost_ticks:
             result.outcome, result.ticks = Outcome.CONTACT_LOST, tick
-            return result
+            break
         eps_f_now, eps_m_now = grasp.residuals() if grasp else (np.nan, np.nan)
         sensed_at = clock()
         # Law: tangential contact velocities, one speed factor for all contacts (it keeps the
@@ -118,7 +121,7 @@ def synthesize(
         ctrl_before = robot.data.ctrl.copy() if observers else None
         robot.step()
         physics_at = clock()
-        _record(robot, result, sensed, velocities, eps_f_now, eps_m_now, size, mode)
+        _record(robot, result, sensed, velocities, eps_f_now, eps_m_now, size, mode, motion)
         # Check: the stop check, then convergence, joint-limit stall, blocked.
         outcome, reason = None, ""
         stop = check_stop(robot.scene)
@@ -169,7 +172,8 @@ def synthesize(
                 observer.tick(record)
         if outcome is not None:
             result.outcome, result.ticks, result.reason = outcome, tick, reason
-            return result
+            break
+    result.object_motion = motion.to_json()
     return result
 
 
@@ -199,10 +203,12 @@ def _record(
     eps_m: float,
     size: float,
     mode: str,
+    motion: ObjectMotion,
 ) -> None:
     """The tick's history (sensed and true residuals) and trace entry (ground truth, for the
     record only)."""
     truth = true_contacts(robot.scene)
+    motion.update(truth)
     grasp = grasp_contacts(
         truth.positions, truth.normals, truth.touching, robot.config.contacts, size
     )
@@ -222,6 +228,8 @@ def _record(
             "qp_path": robot.qp_path,
             "avoidance_rows": robot.avoidance_rows,
             "mode": mode,
+            "force_setpoint": robot.budget.effective,
+            "tipping_moment": robot.budget.moment,
             "true_positions": truth.positions,
             "true_normals": truth.normals,
             "true_touching": truth.touching,
