@@ -435,17 +435,22 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
 
 def executor_from_args(parser: OneLineParser, args: argparse.Namespace):
     """The trial runner ``--executor`` names (None: the default process pool); one error line
-    and exit code 2 for ``--executor ray`` without Ray, or ``--ray-address`` without it."""
+    and exit code 2 for ``--executor ray`` without Ray, for a cluster address where no Ray
+    answers (checked here, before the run writes anything; within 2 * ``PROBE_TIMEOUT_S`` of
+    :mod:`experiments.ray_executor`), or for ``--ray-address`` without ``--executor ray``."""
     if args.executor != "ray":
         if args.ray_address is not None:
             parser.error("argument --ray-address: only with --executor ray")
         return None
-    from experiments.ray_executor import INSTALL_HINT, ray_runner
+    from experiments.ray_executor import INSTALL_HINT, ray_runner, reach_problem
 
     try:
         import ray  # noqa: F401
     except ImportError:
         parser.error(f"argument --executor ray: {INSTALL_HINT}")
+    problem = reach_problem(args.ray_address)
+    if problem is not None:
+        parser.error(problem)
     return ray_runner(args.ray_address)
 
 

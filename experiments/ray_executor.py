@@ -14,6 +14,13 @@ own task retry, ``max_retries=1``) and, if that worker dies too, recorded as ``u
 reason "the trial's worker process died (crash)". Records are written by the driver only, as each
 trial finishes, so an interrupted run keeps every finished trial.
 
+An address where no Ray cluster answers is one error line, "cannot reach the Ray cluster at
+ADDRESS: ...", within ``2 * PROBE_TIMEOUT_S`` (:func:`reach_problem`, before anything is run or
+written): Ray itself would retry for minutes. Ray's own log lines stay out of the terminal: the
+driver's Ray logger shows errors only (its warnings, e.g. on token authentication, are dropped),
+and the workers' and Ray's processes' output stays in Ray's log files (``/tmp/ray/session_*``),
+not copied to the driver. Ray's error reports (a worker that died) still show.
+
 Hand-written rather than ``ray.util.multiprocessing.Pool``: that pool hides which task a dead worker
 was running, and the records need it.
 """
@@ -21,7 +28,9 @@ was running, and the records need it.
 from __future__ import annotations
 
 import functools
+import logging
 import os
+import socket
 from collections.abc import Callable
 from pathlib import Path
 
@@ -38,6 +47,102 @@ def _ray():
     except ImportError:
         raise BatchError(f"--executor ray: {INSTALL_HINT}") from None
     return ray
+
+
+#: How long the check of a cluster's address waits for a TCP connection, then for the gRPC
+#: server's first answer (s).
+PROBE_TIMEOUT_S = 5.0
+#: Ray Client's port, for a ``ray://HOST`` address that names none (a GCS address must).
+RAY_CLIENT_PORT = 10001
+#: An HTTP/2 connection's start (RFC 9113, 3.4): the client preface and an empty SETTINGS
+#: frame. A gRPC server, as Ray's GCS and Ray Client are, answers with a SETTINGS frame (type 4).
+_HTTP2_START = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+_SETTINGS = 4
+
+
+def cluster_address(address: str | None) -> str | None:
+    """The cluster a run joins: ``address``, else the ``RAY_ADDRESS`` variable, else None (a
+    local Ray)."""
+    return address or os.environ.get("RAY_ADDRESS") or None
+
+
+def reach_problem(address: str | None) -> str | None:
+    """Why the Ray cluster at ``address`` cannot be reached, as one line ("cannot reach the
+    Ray cluster at ADDRESS: ..."), or None when it answers (or when Ray starts a local one:
+    None, ``"local"``). Checks that the GCS (or Ray Client) port accepts a TCP connection and
+    answers as a gRPC server within :data:`PROBE_TIMEOUT_S` each, where ``ray.init`` would
+    retry for minutes; ``"auto"`` is looked up as Ray does (a running Ray on this machine)."""
+    address = cluster_address(address)
+    if address is None or address == "local":
+        return None
+    try:
+        host, port = _endpoint(address)
+    except (ConnectionError, ValueError) as error:
+        return f"cannot reach the Ray cluster at {address}: {error}"
+    reason = _probe(host, port)
+    if reason is None:
+        return None
+    where = f"{host}:{port}"
+    if address.removeprefix("ray://") != where:
+        reason += f" (Ray connects to {where})"
+    return f"cannot reach the Ray cluster at {address}: {reason}"
+
+
+def _endpoint(address: str) -> tuple[str, int]:
+    """The (host, port) that ``ray.init(address)`` connects to."""
+    if address.startswith("ray://"):
+        return _host_port(address.removeprefix("ray://").split("/", 1)[0], RAY_CLIENT_PORT)
+    from ray._private.services import canonicalize_bootstrap_address
+
+    # As ray.init reads it: "auto" is a running Ray found on this machine, and a loopback
+    # host becomes this node's address.
+    resolved = canonicalize_bootstrap_address(address)
+    if resolved is None:
+        raise ValueError("not a cluster's address")
+    return _host_port(resolved, None)
+
+
+def _host_port(text: str, default_port: int | None) -> tuple[str, int]:
+    if text.startswith("["):  # [IPv6]:port
+        host, _, rest = text[1:].partition("]")
+        port = rest.removeprefix(":")
+    else:
+        host, colon, port = text.rpartition(":")
+        if not colon:
+            host, port = text, ""
+    if not port and default_port is not None:
+        return host, default_port
+    if not (host and port.isdigit() and 0 < int(port) < 65536):
+        raise ValueError("not HOST:PORT (the GCS port of `ray start --head --port`)")
+    return host, int(port)
+
+
+def _probe(host: str, port: int) -> str | None:
+    """Why nothing Ray-like (a gRPC server) answers at ``host:port``, or None."""
+    try:
+        connection = socket.create_connection((host, port), timeout=PROBE_TIMEOUT_S)
+    except TimeoutError:
+        return f"no connection within {PROBE_TIMEOUT_S:g} s"
+    except OSError as error:
+        return (error.strerror or str(error)).lower()
+    with connection:
+        if os.environ.get("RAY_USE_TLS", "0").lower() in ("1", "true"):
+            return None  # a TLS handshake would come first: the open port has to do
+        head = b""
+        try:
+            connection.sendall(_HTTP2_START)
+            while len(head) < 9:
+                chunk = connection.recv(9 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+        except TimeoutError:
+            return f"the port accepts connections but sends nothing within {PROBE_TIMEOUT_S:g} s"
+        except OSError as error:
+            return (error.strerror or str(error)).lower()
+    if len(head) < 9 or head[3] != _SETTINGS:
+        return "something answers there, but not a Ray cluster (no gRPC server: the GCS port?)"
+    return None
 
 
 def ray_runner(address: str | None = None):
@@ -67,19 +172,20 @@ def run_trials_ray(
     if not seeds:
         return
     ray = _ray()
-    address = address or os.environ.get("RAY_ADDRESS") or None
+    address = cluster_address(address)
     started = not ray.is_initialized()
     if started:
+        problem = reach_problem(address)
+        if problem is not None:
+            raise BatchError(problem)
+        # Ray's logger shows errors only (not, e.g., its warning on token authentication), and
+        # the workers' output stays in their log files.
+        quiet = {"log_to_driver": False, "logging_level": logging.ERROR}
         try:
             if address:
-                ray.init(address=address, log_to_driver=False, configure_logging=False)
+                ray.init(address=address, **quiet)
             else:
-                ray.init(
-                    num_cpus=workers,
-                    include_dashboard=False,
-                    log_to_driver=False,
-                    configure_logging=False,
-                )
+                ray.init(num_cpus=workers, include_dashboard=False, **quiet)
         except (ConnectionError, ValueError, RuntimeError) as error:
             where = address or "a local Ray"
             raise BatchError(f"--executor ray: cannot start or join {where}: {error}") from None
