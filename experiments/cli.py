@@ -36,6 +36,7 @@ from typing import Any, NoReturn
 
 from graspsim.model_files import OBJECTS
 from graspsim.trial import TrialConfig
+from graspsim.trial.config import check_law_params
 
 #: Short names accepted on the command line.
 OBJECT_ALIASES = {"squirt": "squirt_bottle", "detergent": "detergent_bottle", "towel": "towel_roll"}
@@ -375,39 +376,6 @@ def config_from_args(
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return config
-
-
-def check_law_params(law: str, params: dict) -> None:
-    """ValueError unless ``params`` are keyword parameters of ``law``'s function, each of the
-    type of its default (a trial would otherwise fail on its first tick)."""
-    import inspect
-
-    from controllers import LAW_SPECS
-
-    accepted = {
-        p.name: p.default
-        for p in inspect.signature(LAW_SPECS[law].law).parameters.values()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
-    }
-    for name, value in params.items():
-        if name not in accepted:
-            raise ValueError(
-                f"law_params: the {law} law takes {', '.join(accepted) or 'no parameters'}, "
-                f"not {name!r}"
-            )
-        default = accepted[name]
-        if isinstance(default, bool):
-            fits = isinstance(value, bool)
-        elif isinstance(default, int | float):
-            fits = isinstance(value, int | float) and not isinstance(value, bool)
-            fits = fits and math.isfinite(value)
-        else:
-            fits = True
-        if not fits:
-            raise ValueError(
-                f"law_params: {name} of the {law} law must be like its default {default!r}, "
-                f"got {value!r}"
-            )
 
 
 #: The executors a batch command can run its trials on (``--executor``).

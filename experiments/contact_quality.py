@@ -1,14 +1,16 @@
 """Measure how well the closed loop keeps its contacts (the figures of graspsim.contact_quality).
 
-    python -m experiments.contact_quality [--trials 4] [--seed 5] [--no-avoidance] \
-        [--set NAME=VALUE] [--config FILE.toml]
+    python -m experiments.contact_quality [--trials 4] [--seed 5] [--free-object] \
+        [--no-avoidance] [--set NAME=VALUE] [--config FILE.toml]
 
 Runs ``--trials`` two-contact trials on each of the three objects (trial seeds as in the batch
 runner: ``S * 100000 + i``) and prints, per trial and pooled over all of them, the share of
 control ticks with every virtual finger in true contact (>= 0.05 N), the share with a fingertip
 above 3x the force setpoint, the share of sliding ticks with the normal force within ±50 % of
 the setpoint and the share of moving ticks whose tangential displacement is within 20 % and 15°
-of the command. Ground truth is read for these figures only.
+of the command, the share of sliding ticks on the friction cone, and the object's motion during
+synthesis (largest tilt, translation, whether it tipped past 20°) and the median net horizontal
+force the fingertips applied to it. Ground truth is read for these figures only.
 """
 
 from __future__ import annotations
@@ -32,18 +34,27 @@ from experiments.cli import (
 from experiments.summary import trial_seed
 from graspsim.contact_quality import ContactQuality, contact_quality
 from graspsim.trial import TrialConfig, run_trial
+from graspsim.trial.robot import scene_for
 
 OBJECTS = ("towel_roll", "squirt_bottle", "detergent_bottle")
 
 
-def _measure(job: tuple[TrialConfig, int]) -> tuple[str, int, str, ContactQuality]:
+def _measure(job: tuple[TrialConfig, int]) -> tuple[str, int, str, ContactQuality, dict]:
     config, seed = job
     name = config.object
     record = run_trial(config, seed)
+    friction = config.friction
+    if friction is None:  # the pads' modelled μ (ground truth, for the figure only)
+        scene = scene_for(name)
+        friction = float(scene.model.geom_friction[scene.robot.tip_geoms[0], 0])
     quality = contact_quality(
-        record.trace, config.contacts, config.force_setpoint, 1.0 / config.control_hz
+        record.trace,
+        config.contacts,
+        config.force_setpoint,
+        1.0 / config.control_hz,
+        friction=friction,
     )
-    return name, seed, record.outcome, quality
+    return name, seed, record.outcome, quality, record.object_motion
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,6 +73,11 @@ def main(argv: list[str] | None = None) -> int:
         help="base seed S: trial i runs with seed S*100000+i (default 5)",
     )
     add_workers_argument(parser)
+    parser.add_argument(
+        "--free-object",
+        action="store_true",
+        help="the object stands free on the table during synthesis instead of being held",
+    )
     add_avoidance_argument(parser)
     add_max_ticks_argument(parser)
     add_config_arguments(parser)
@@ -78,14 +94,21 @@ def main(argv: list[str] | None = None) -> int:
     ]
     with ProcessPoolExecutor(args.workers) as pool:
         results = list(pool.map(_measure, jobs))
-    print("object            seed      outcome          ticks contact  >3x   force  track")
-    weights = []
-    for name, seed, outcome, q in results:
+    print(
+        "object            seed      outcome          ticks contact  >3x   force  track  cone"
+        "  tilt°  moved_mm  tipped  Fh_N"
+    )
+    weights, motions = [], []
+    for name, seed, outcome, q, motion in results:
         print(
             f"{name:17s} {seed:<9d} {outcome:16s} {q.ticks:5d} {q.contact_share:7.3f} "
-            f"{q.over_force_share:5.3f} {q.force_in_band:6.3f} {q.tracking_in_band:6.3f}"
+            f"{q.over_force_share:5.3f} {q.force_in_band:6.3f} {q.tracking_in_band:6.3f} "
+            f"{q.cone_saturated:5.3f} {np.degrees(motion.get('max_tilt_rad', np.nan)):6.1f} "
+            f"{1e3 * motion.get('translation_m', np.nan):8.1f}  {motion.get('tipped')!s:6s} "
+            f"{motion.get('net_horizontal_force_median_n', np.nan):5.2f}"
         )
         weights.append(asdict(q))
+        motions.append(motion)
     ticks = np.array([w["ticks"] for w in weights], dtype=float)
     sliding = np.array([w["sliding_pairs"] for w in weights], dtype=float)
     tracking = np.array([w["tracking_pairs"] for w in weights], dtype=float)
@@ -100,7 +123,13 @@ def main(argv: list[str] | None = None) -> int:
         f"every virtual finger in contact {pooled('contact_share', ticks):.3f} (target >= 0.99), "
         f"a fingertip above 3x setpoint {pooled('over_force_share', ticks):.3f} (<= 0.02), "
         f"normal force within ±50 % {pooled('force_in_band', sliding):.3f} (>= 0.98), "
-        f"displacement within 20 %/15° {pooled('tracking_in_band', tracking):.3f} (>= 0.90)"
+        f"displacement within 20 %/15° {pooled('tracking_in_band', tracking):.3f} (>= 0.90), "
+        f"sliding on the friction cone {pooled('cone_saturated', sliding):.3f}"
+    )
+    moved = [1e3 * m.get("translation_m", np.nan) for m in motions]
+    print(
+        f"object: tipped in {sum(bool(m.get('tipped')) for m in motions)} of {len(motions)} "
+        f"trials, moved {np.nanmedian(moved):.1f} mm (median) during synthesis"
     )
     return 0
 

@@ -18,7 +18,8 @@ HISTOGRAM_RANGE = (0.0, math.pi / 2)
 #: Where converged grasps should end (the paper's main peaks): 2 contacts orthogonal to the
 #: major axis (Fig. 4b), 3 contacts with the contact plane's normal along it (Fig. 6b).
 TARGET_ORIENTATION = {2: (math.pi / 2, 0.25), 3: (0.0, 0.3)}
-DEFAULT_LAW = "approx_null_space"
+#: The default law: TrialConfig's (one owner).
+DEFAULT_LAW = TrialConfig.law
 
 
 @dataclass(frozen=True)

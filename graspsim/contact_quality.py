@@ -14,7 +14,14 @@ the paper's small inward force, and realise the law's tangential displacements. 
   setpoint;
 - ``tracking_in_band``: over moving (finger, tick) pairs with no QP bound or row shaping the
   tick, the share whose true tangential displacement over the tick is within 20 % in magnitude
-  and 15° in direction of the commanded one.
+  and 15° in direction of the commanded one;
+- ``cone_saturated``: over the sliding pairs, the share whose true contact force lies on the
+  friction cone (tangential part at least 95 % of ``μ`` times the normal part), when the pads'
+  ``friction`` μ is given.
+
+The setpoint of a tick is the one the hybrid layer regulated to on that tick (the trace's
+``force_setpoint``: the grip's support budget may lower it, graspsim/trial/support_budget.py),
+else ``setpoint``.
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ class ContactQuality:
     force_in_band: float
     tracking_pairs: int
     tracking_in_band: float
+    cone_saturated: float = float("nan")
 
 
 def contact_quality(
@@ -51,23 +59,29 @@ def contact_quality(
     dt: float,
     min_force: float = 0.05,
     over_factor: float = 3.0,
+    friction: float | None = None,
 ) -> ContactQuality:
     """The figures of a trial's per-tick trace (``TrialRecord.trace``)."""
     frames = trace[SETTLE_TICKS:]
     groups = FINGER_GROUPS[contacts]
     kept = over = 0
     in_band: list[bool] = []
+    saturated: list[bool] = []
     tracked: list[bool] = []
     previous = trace[SETTLE_TICKS - 1] if len(trace) >= SETTLE_TICKS else None
     for frame in frames:
         force = np.linalg.norm(frame["true_forces"], axis=1) * frame["true_touching"]
         kept += all((force[list(group)] >= min_force).any() for group in groups)
-        over += bool((force > over_factor * setpoint).any())
+        tick_setpoint = frame.get("force_setpoint", setpoint)
+        over += bool((force > over_factor * tick_setpoint).any())
         command = frame["commanded_velocities"]
         speed = np.linalg.norm(command, axis=1)
         for i in np.flatnonzero((speed > SLIDING_SPEED) & frame["true_touching"]):
             normal_force = abs(frame["true_forces"][i] @ frame["true_normals"][i])
-            in_band.append(abs(normal_force - setpoint) <= 0.5 * setpoint)
+            in_band.append(abs(normal_force - tick_setpoint) <= 0.5 * tick_setpoint)
+            if friction is not None:
+                tangential = np.sqrt(max(force[i] ** 2 - normal_force**2, 0.0))
+                saturated.append(tangential >= 0.95 * friction * normal_force)
         if previous is not None and frame.get("qp_path", "unconstrained") == "unconstrained":
             both = previous["true_touching"] & frame["true_touching"]
             for i in np.flatnonzero(both & (speed * dt > 4e-5)):
@@ -91,4 +105,5 @@ def contact_quality(
         force_in_band=float(np.mean(in_band)) if in_band else float("nan"),
         tracking_pairs=len(tracked),
         tracking_in_band=float(np.mean(tracked)) if tracked else float("nan"),
+        cone_saturated=float(np.mean(saturated)) if saturated else float("nan"),
     )

@@ -206,6 +206,22 @@ class ContactSensor:
         """``(3, 6)`` tared, weight-compensated, noisy contact wrench of each tip (site frame)."""
         return self.cells.contact_wrench(data, raw=self.raw(data))
 
+    def read_for_record(self, data: mujoco.MjData) -> SensedContacts:
+        """The contacts as the cells sense them now, without drawing a reading's noise: for
+        the record's queries, which must not change the noise the controller then sees (the
+        cells' constant offset is kept, the per-read noise left out)."""
+        raw = raw_readings(data, self.robot)
+        offset = getattr(self.noise, "bias", None) if self.noise is not None else None
+        if offset is not None and getattr(self.noise, "enabled", False):
+            raw = raw + offset
+        return sense_contacts(
+            self.cells.contact_wrench(data, raw=raw),
+            data.site_xpos[self.robot.tip_sites],
+            site_rotations(data, self.robot),
+            self.radius,
+            self.threshold,
+        )
+
     def read(self, data: mujoco.MjData) -> SensedContacts:
         """Sense the contacts of every fingertip now."""
         return sense_contacts(

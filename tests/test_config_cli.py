@@ -287,3 +287,13 @@ def test_only_the_configuration_flags_count(capsys):
     parser.add_argument("--law", default="force")  # not StoreExplicit: never a configuration flag
     config = config_from_args(parser, parser.parse_args(["--force", "--law", "switching"]))
     assert config == TrialConfig()
+
+
+def test_trial_config_itself_checks_law_params():
+    """A batch built in Python is refused at once, as the command line refuses it, instead of
+    recording ``unstable`` trials on their first tick."""
+    with pytest.raises(ValueError, match="not 'bogus'"):
+        TrialConfig(law_params={"bogus": 1})
+    with pytest.raises(ValueError, match="like its default"):
+        TrialConfig(law_params={"parallel_tol": "wide"})
+    assert TrialConfig(law_params={"parallel_tol": 0.3}).law_params == {"parallel_tol": 0.3}

@@ -19,11 +19,13 @@ Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positio
 
 from __future__ import annotations
 
+import inspect
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers import LAWS
+from controllers import LAW_SPECS, LAWS
 from graspsim.grasp_contacts import FINGER_GROUPS
 from graspsim.model_files import is_variant, object_spec
 from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
@@ -49,6 +51,35 @@ def substeps(control_hz: float) -> int:
             f"(rates of {1 / step:g} Hz / n, e.g. 25, 50, 100, 125, 250 Hz)"
         )
     return count
+
+
+def check_law_params(law: str, params: dict) -> None:
+    """ValueError unless ``params`` are keyword parameters of ``law``'s function, each of the
+    type of its default (a trial would otherwise fail on its first tick)."""
+    accepted = {
+        p.name: p.default
+        for p in inspect.signature(LAW_SPECS[law].law).parameters.values()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
+    for name, value in params.items():
+        if name not in accepted:
+            raise ValueError(
+                f"law_params: the {law} law takes {', '.join(accepted) or 'no parameters'}, "
+                f"not {name!r}"
+            )
+        default = accepted[name]
+        if isinstance(default, bool):
+            fits = isinstance(value, bool)
+        elif isinstance(default, int | float):
+            fits = isinstance(value, int | float) and not isinstance(value, bool)
+            fits = fits and math.isfinite(value)
+        else:
+            fits = True
+        if not fits:
+            raise ValueError(
+                f"law_params: {name} of the {law} law must be like its default {default!r}, "
+                f"got {value!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -128,6 +159,9 @@ class TrialConfig:
             raise ValueError(f"contacts must be 2 or 3, got {self.contacts!r}")
         if self.law not in LAWS:
             raise ValueError(f"unknown law {self.law!r} (known: {', '.join(sorted(LAWS))})")
+        if not isinstance(self.law_params, dict):
+            raise ValueError(f"law_params must be a dict, got {self.law_params!r}")
+        check_law_params(self.law, self.law_params)
         if self.curvature not in CURVATURE_SOURCES:
             raise ValueError(
                 f"curvature must be one of {', '.join(CURVATURE_SOURCES)}, got {self.curvature!r}"

@@ -295,12 +295,13 @@ class TrialRobot:
         return [] if self.avoidance is None else self.avoidance.names()
 
     def orientation(self) -> float:
-        """Hand orientation now, from the true contacts (sensed if the truth lacks a finger)."""
+        """Hand orientation now, from the true contacts (sensed if the truth lacks a finger, by
+        a read that draws no noise: a record query does not change the trial)."""
         truth = true_contacts(self.scene)
         contacts = self.config.contacts
         grasp = grasp_contacts(truth.positions, truth.normals, truth.touching, contacts, 1.0)
         if grasp is None:
-            sensed = self.sensor.read(self.data)
+            sensed = self.sensor.read_for_record(self.data)
             grasp = grasp_contacts(sensed.positions, sensed.normals, sensed.active, contacts, 1.0)
         if grasp is None:
             return float("nan")
