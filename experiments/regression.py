@@ -75,7 +75,9 @@ def check_experiment(
     _, records = run_reduced(name, out / name, workers, executor, trials, seed, config)
     results = checks(name, records, reference)
     same_platform = reference.get("platform", {}).get("id") == platform_fingerprint()["id"]
-    differing = differing_seeds(reference["trials"], records) if seed == 0 else []
+    # The exact comparison means something for the reference's own seeds and configuration.
+    exact = seed == 0 and (config is None or config == REGRESSION_EXPERIMENTS[name])
+    differing = differing_seeds(reference["trials"], records) if exact else []
     return {
         "experiment": name,
         "trials": len(records),
