@@ -54,7 +54,12 @@ from experiments.references import (
     regenerate,
     run_reduced,
 )
-from graspsim.batch.regression_checks import ALPHA, differing_seeds
+from graspsim.batch.regression_checks import (
+    ALPHA,
+    converged_pairs,
+    differing_seeds,
+    paired_tick_shift,
+)
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.trial import TrialConfig
 
@@ -85,6 +90,26 @@ def check_experiment(
         "fired": [r.name for r in results if r.fired],
         "same_platform": same_platform,
         "differing_seeds": differing,
+        "tick_pairs": converged_pairs(reference["trials"], records) if seed == 0 else [],
+    }
+
+
+def tick_shift(entries: list[dict]) -> dict:
+    """The suite's paired tick-count check over the entries' converged seeds."""
+    pairs = [tuple(pair) for entry in entries for pair in entry["tick_pairs"]]
+    higher, lower, p_value = paired_tick_shift(pairs)
+    fired = p_value < ALPHA
+    verdict = "FIRED" if fired else "ok"
+    print(
+        f"{'paired ticks (suite)':<30} {verdict}  ({higher} slower, {lower} faster of "
+        f"{len(pairs)} seeds converged in both; p={p_value:.3g})"
+    )
+    return {
+        "pairs": len(pairs),
+        "higher": higher,
+        "lower": lower,
+        "p_value": p_value,
+        "fired": fired,
     }
 
 
@@ -157,9 +182,13 @@ def demonstrate(out: Path, workers: int, executor=None, trials: int = REGRESSION
                     name, folder, workers, executor, trials, config=config
                 )
                 _print_entry(entries[name])
+        shift = tick_shift(list(entries.values()))
         fired = sum(bool(e["fired"]) for e in entries.values())
-        print(f"== {plant.name}: checks fired in {fired} of {len(entries)} experiments")
-        report[plant.name] = entries
+        print(
+            f"== {plant.name}: checks fired in {fired} of {len(entries)} experiments; "
+            f"paired ticks {'fired' if shift['fired'] else 'ok'}"
+        )
+        report[plant.name] = {"experiments": entries, "paired_ticks": shift}
     return report
 
 
@@ -254,13 +283,14 @@ def main(argv: list[str] | None = None) -> int:
             )
             _print_entry(entry)
             report["experiments"].append(entry)
+        report["paired_ticks"] = tick_shift(report["experiments"])
         write_json(args.out / "report.json", report)
     except (BatchError, NotACheckout, OSError) as error:
         parser.error(str(error))
     fired = [e["experiment"] for e in report["experiments"] if e["fired"]]
     print(f"checks fired in {len(fired)} of {len(report['experiments'])} experiments")
-    print(json.dumps({"fired": fired}))
-    return 1 if fired else 0
+    print(json.dumps({"fired": fired, "paired_ticks_fired": report["paired_ticks"]["fired"]}))
+    return 1 if fired or report["paired_ticks"]["fired"] else 0
 
 
 if __name__ == "__main__":

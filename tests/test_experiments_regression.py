@@ -13,8 +13,9 @@ the run is compared with its reference as a sample of the same distribution: fiv
 experiment (outcomes, near-target share, final and initial orientation histograms, converged
 tick quartiles), each firing at p < 0.002 under the Dirichlet-multinomial predictive of the
 reference (graspsim/batch/regression_checks.py), which bounds the false alarms under pure
-numerical noise at 1 % per experiment; docs/testing.md gives the false-alarm and planted-change
-measurements (``python -m experiments.regression --seed S`` / ``--demonstrate``). Seed by seed
+numerical noise at 1 % per experiment, and one sign test over the suite's seeds converged in
+both runs (their tick counts, paired, at p < 0.002); docs/testing.md gives the false-alarm
+and planted-change measurements (``python -m experiments.regression --seed S`` / ``--demonstrate``). Seed by seed
 the records must equal the reference's only on the reference's platform (the fingerprint);
 elsewhere the differing seeds are reported by a skip, as information.
 """
@@ -39,7 +40,9 @@ from graspsim.batch.regression_checks import (
     CHECKS,
     DRAWS,
     check_run,
+    converged_pairs,
     differing_seeds,
+    paired_tick_shift,
     predictive_p_value,
 )
 from graspsim.fingerprint import platform_fingerprint
@@ -67,6 +70,19 @@ def test_the_reduced_run_is_a_sample_of_the_reference_distribution(runs, name):
     assert not fired, (
         f"{name}: " + "; ".join(map(_describe, fired)) + f" (a deliberate change? {regenerate})"
     )
+
+
+def test_the_converged_tick_counts_do_not_shift_seed_by_seed(runs):
+    """The suite's sign test: over every experiment's seeds converged in both runs, a tick
+    count is as likely to come out higher as lower under numerical noise; a slower or faster
+    law moves them all one way (``python -m experiments.regression --demonstrate``)."""
+    pairs = [
+        pair
+        for name in REGRESSION_EXPERIMENTS
+        for pair in converged_pairs(load_reference(name)["trials"], runs[name][1])
+    ]
+    higher, lower, p_value = paired_tick_shift(pairs)
+    assert p_value >= ALPHA, f"{higher} slower and {lower} faster of {len(pairs)} seeds"
 
 
 @pytest.mark.parametrize("name", list(REGRESSION_EXPERIMENTS))
@@ -161,3 +177,13 @@ def test_a_check_fires_on_a_shifted_distribution_and_not_on_the_same_one():
     fired = {r.name for r in check_run(reference, slow, math.pi / 2, 0.25) if r.fired}
     assert fired == {"converged ticks"}
     assert len(CHECKS) * ALPHA <= 0.01
+
+
+def test_the_sign_test_fires_when_every_seed_slows_and_not_on_balanced_noise():
+    # 12 seeds all slower: two-sided p = 2 / 2**12 = 4.9e-4 < 0.002; 6 up, 6 down: p = 1.
+    assert paired_tick_shift([(100, 150)] * 12) == (12, 0, pytest.approx(2 / 2**12))
+    assert paired_tick_shift([(100, 101)] * 6 + [(100, 99)] * 6 + [(5, 5)] * 9)[2] == 1.0
+    reference = [{"seed": 1, "outcome": "converged", "ticks": 10}]
+    reference.append({"seed": 2, "outcome": "timeout", "ticks": 3000})
+    run = [dict(r, ticks=r["ticks"] + 1) for r in reference]
+    assert converged_pairs(reference, run) == [(10, 11)]

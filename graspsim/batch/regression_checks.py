@@ -17,6 +17,11 @@ p-value. A check fires when ``p < ALPHA``; with the :data:`CHECKS` five checks o
 Bonferroni bounds its false-alarm rate under pure numerical noise by ``5 · ALPHA = 1 %``. The
 reduced run's seeds are the reference's first ``n``; their trials are, on another machine,
 correlated with the reference's rather than independent of it, which only lowers that rate.
+
+One check pools the suite: the same seeds' tick counts, paired (:func:`paired_tick_shift`, a
+sign test at p < ALPHA): a slower or faster law moves every converged trial's tick count the same
+way, a shift the categorical checks of ten trials cannot resolve within the wide spread of tick
+counts across seeds.
 """
 
 from __future__ import annotations
@@ -190,3 +195,29 @@ def _same(a: float | None, b: float | None) -> bool:
     if not (math.isfinite(a) and math.isfinite(b)):
         return math.isfinite(a) == math.isfinite(b)
     return abs(a - b) <= 1e-9
+
+
+def paired_tick_shift(pairs: Sequence[tuple[int, int]]) -> tuple[int, int, float]:
+    """The sign test of the converged trials' tick counts, seed by seed: ``pairs`` of
+    (reference ticks, run ticks) of seeds converged in both. Under numerical noise a seed's
+    trial is the reference's up to a last bit, so its tick count is as likely to come out higher
+    as lower (measured: 9 higher and 10 lower of 52 pairs with other BLAS kernels, 9 and 13
+    with a 1e-12 rad jitter, the rest equal); a change of the law's pace moves them all one way.
+    Returns (higher, lower, two-sided binomial p-value over the pairs that changed)."""
+    from scipy.stats import binomtest
+
+    higher = sum(run > ref for ref, run in pairs)
+    lower = sum(run < ref for ref, run in pairs)
+    if higher + lower == 0:
+        return 0, 0, 1.0
+    return higher, lower, float(binomtest(higher, higher + lower, 0.5).pvalue)
+
+
+def converged_pairs(reference: list[dict], observed: list[dict]) -> list[tuple[int, int]]:
+    """(reference ticks, run ticks) of the seeds converged in both runs."""
+    by_seed = {r["seed"]: r for r in reference}
+    return [
+        (by_seed[r["seed"]]["ticks"], r["ticks"])
+        for r in observed
+        if r["outcome"] == "converged" and by_seed.get(r["seed"], {}).get("outcome") == "converged"
+    ]
