@@ -15,9 +15,10 @@ tick quartiles), each firing at p < 0.002 under the Dirichlet-multinomial predic
 reference (graspsim/batch/regression_checks.py), which bounds the false alarms under pure
 numerical noise at 1 % per experiment, and one sign test over the suite's seeds converged in
 both runs (their tick counts, paired, at p < 0.002); docs/testing.md gives the false-alarm
-and planted-change measurements (``python -m experiments.regression --seed S`` / ``--demonstrate``). Seed by seed
-the records must equal the reference's only on the reference's platform (the fingerprint);
-elsewhere the differing seeds are reported by a skip, as information.
+and planted-change measurements (``python -m experiments.regression --seed S`` and
+``--demonstrate``). Seed by seed the records must equal the reference's only on the
+reference's platform (the fingerprint); elsewhere the differing seeds are reported by a skip,
+as information.
 """
 
 from __future__ import annotations
