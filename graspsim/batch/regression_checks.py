@@ -4,9 +4,10 @@ distribution as its reference run?
 Across machines the closed loop is chaotic (docs/design.md, Determinism): a last-bit difference
 sends a trial down another path within a few hundred ticks, so a seed's outcome, tick count and
 final orientation are, on another machine, fresh draws from the experiment's distribution. What
-is portable is that distribution. Each check sorts the trials of the reference run and of the
-reduced run into categories (outcomes; near-target; orientation bins; tick bins) and asks how
-likely the reduced run's counts are if its trials came from the reference's process.
+is portable is that distribution. Four checks sort the trials of the reference run and of the
+reduced run into categories (outcomes; near-target; final-orientation bins; tick bins) and ask
+how likely the reduced run's counts are if its trials came from the reference's process; the
+fifth compares the start orientations' distributions (two-sample Kolmogorov-Smirnov).
 
 Model: the reference's ``R`` trials give the category probabilities a posterior
 ``Dirichlet(c_ref + 1/2)`` (Jeffreys' prior); the reduced run's ``n`` counts are then
@@ -105,6 +106,23 @@ def _categorical(
     )
 
 
+def _finite(records: list[dict], key: str) -> list[float]:
+    values = [r.get(key) for r in records]
+    return [v for v in values if v is not None and math.isfinite(v)]
+
+
+def _two_sample(name: str, key: str, reference: list[dict], observed: list[dict]) -> CheckResult:
+    """The two-sample Kolmogorov-Smirnov test (exact) of the finite values of ``key``: the
+    placement's start is an ordinal quantity, and a narrowed or shifted start distribution moves
+    the whole empirical distribution, which the test resolves on ten trials where ten bins
+    cannot."""
+    from scipy.stats import ks_2samp
+
+    a, b = _finite(reference, key), _finite(observed, key)
+    p_value = float(ks_2samp(b, a).pvalue) if len(a) >= 3 and len(b) >= 3 else 1.0
+    return CheckResult(name, ["finite values"], [len(a)], [len(b)], p_value)
+
+
 def _orientation_bin(value: float | None) -> str:
     if value is None or not math.isfinite(value):
         return "none"
@@ -150,12 +168,7 @@ def check_run(
             reference,
             observed,
         ),
-        _categorical(
-            "initial orientation",
-            lambda r: _orientation_bin(r.get("orientation_initial")),
-            reference,
-            observed,
-        ),
+        _two_sample("initial orientation", "orientation_initial", reference, observed),
         _categorical("converged ticks", ticks, reference, observed),
     ]
 
