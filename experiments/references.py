@@ -91,13 +91,14 @@ def run_reduced(
     quiet: bool = True,
 ) -> tuple[dict, list[dict]]:
     """A run of ``trials`` seeds of experiment ``name`` (its configuration, or ``config``) with
-    base seed ``seed`` into ``out`` (no figures); returns (summary, records by seed)."""
+    base seed ``seed`` into ``out`` (no figures); returns (summary, the records sorted by
+    seed)."""
     experiment = Experiment(name, config or REGRESSION_EXPERIMENTS[name], trials, seed=seed)
     summary = run_batch(
         experiment, out, workers=workers, quiet=quiet, figures=False, executor=executor
     )
     by_seed = latest(read_records(Path(out) / RECORDS))
-    return summary, [trial_summary(by_seed[s]) for s in sorted(by_seed)]
+    return summary, [by_seed[s] for s in sorted(by_seed)]
 
 
 def checks(name: str, records: list[dict], reference: dict | None = None) -> list[CheckResult]:

@@ -211,21 +211,17 @@ class ContactSensor:
         the record's queries, which must not change the noise the controller then sees (the
         cells' constant offset is kept, the per-read noise left out)."""
         raw = raw_readings(data, self.robot)
-        offset = getattr(self.noise, "bias", None) if self.noise is not None else None
-        if offset is not None and getattr(self.noise, "enabled", False):
-            raw = raw + offset
-        return sense_contacts(
-            self.cells.contact_wrench(data, raw=raw),
-            data.site_xpos[self.robot.tip_sites],
-            site_rotations(data, self.robot),
-            self.radius,
-            self.threshold,
-        )
+        if self.noise is not None and self.noise.enabled:
+            raw = raw + self.noise.bias
+        return self._sense(data, self.cells.contact_wrench(data, raw=raw))
 
     def read(self, data: mujoco.MjData) -> SensedContacts:
         """Sense the contacts of every fingertip now."""
+        return self._sense(data, self.contact_wrench(data))
+
+    def _sense(self, data: mujoco.MjData, wrench: np.ndarray) -> SensedContacts:
         return sense_contacts(
-            self.contact_wrench(data),
+            wrench,
             data.site_xpos[self.robot.tip_sites],
             site_rotations(data, self.robot),
             self.radius,

@@ -117,14 +117,19 @@ def test_towel_roll_converged_grasps_end_where_the_paper_says(runs, name, target
     assert len(near) > len(converged) / 2, [r["orientation_final"] for r in converged]
 
 
-def test_converged_bottle_grasps_meet_the_sensed_thresholds(runs):
-    """Figs. 7-8: low-error grasps. A converged trial met the trial's thresholds on the sensed
-    residuals (|f| < 0.05, |m| < 0.05 in units of the grasp size) when it stopped."""
+@pytest.mark.parametrize("name", ["squirt_bottle", "detergent_bottle"])
+def test_bottle_grasps_reach_the_residual_thresholds(runs, name):
+    """Figs. 7-8: low-error grasps. Converged trials meet the trial's thresholds on the sensed
+    residuals (|f| < 0.05, |m| < 0.05 in units of the grasp size) and the true residuals are
+    as small (within twice the thresholds)."""
     config = TrialConfig()
-    for name in ("squirt_bottle", "detergent_bottle"):
-        converged = _converged(runs[name][1])
-        assert converged, f"{name}: no converged trial"
-        assert all(r["ticks"] >= config.converge_ticks for r in converged)
+    converged = _converged(runs[name][1])
+    assert converged, f"{name}: no converged trial"
+    for r in converged:
+        assert math.sqrt(2 * r["eps_f_sensed_final"]) < config.f_tolerance
+        assert math.sqrt(2 * r["eps_m_sensed_final"]) < config.m_tolerance
+        assert math.sqrt(2 * r["eps_f_final"]) < 2 * config.f_tolerance, r["seed"]
+        assert math.sqrt(2 * r["eps_m_final"]) < 2 * config.m_tolerance, r["seed"]
 
 
 def test_references_are_committed_with_their_platform():
