@@ -34,9 +34,10 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 from typing import Any, NoReturn
 
-from graspsim.model_files import OBJECTS
+from graspsim.model_files import known_objects, object_spec
 from graspsim.trial import TrialConfig
-from graspsim.trial.config import check_law_params
+from graspsim.trial.config import check_law_params, scene_object
+from graspsim.user_objects import is_object_path
 
 #: Short names accepted on the command line.
 OBJECT_ALIASES = {"squirt": "squirt_bottle", "detergent": "detergent_bottle", "towel": "towel_roll"}
@@ -51,12 +52,47 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def object_name(value: str) -> str:
-    """argparse type for an object name or alias."""
+    """argparse type for an object name or alias, or the path of a mesh (``.obj``, ``.stl``,
+    ``.ply``) or MJCF (``.xml``) file (which must exist; it is checked with its make when the
+    configuration is)."""
     name = OBJECT_ALIASES.get(value, value)
-    if name not in OBJECTS:
-        known = ", ".join(sorted([*OBJECTS, *OBJECT_ALIASES]))
-        raise argparse.ArgumentTypeError(f"unknown object {value!r} (known: {known})")
+    if is_object_path(name):
+        if not Path(name).is_file():
+            raise argparse.ArgumentTypeError(f"no such object file: {name}")
+        return name
+    if name not in known_objects():
+        known = ", ".join(sorted([*known_objects(), *OBJECT_ALIASES]))
+        raise argparse.ArgumentTypeError(
+            f"unknown object {value!r} (known: {known}, or a mesh .obj/.stl/.ply or MJCF .xml file)"
+        )
     return name
+
+
+#: The keys of a TOML config's ``[object]`` table (and ``--set object.KEY=VALUE``) and the
+#: TrialConfig fields they set.
+OBJECT_TABLE = {
+    "path": "object",
+    "name": "object",
+    "mass": "object_mass",
+    "density": "object_density",
+    "friction": "object_friction",
+    "scale": "object_file_scale",
+    "rest": "object_rest",
+    "axis": "object_axis",
+}
+
+
+def object_table(table: dict, folder: Path | None = None) -> dict[str, Any]:
+    """The TrialConfig fields of an ``[object]`` table (see :data:`OBJECT_TABLE`); a relative
+    ``path`` is taken from ``folder`` (the TOML file's). ValueError for an unknown key."""
+    values = {}
+    for key, value in table.items():
+        if key not in OBJECT_TABLE:
+            raise ValueError(f"unknown [object] key {key!r} (known: {', '.join(OBJECT_TABLE)})")
+        if key == "path" and isinstance(value, str) and folder is not None:
+            value = str(folder / value) if not Path(value).is_absolute() else value
+        values[OBJECT_TABLE[key]] = field_value(OBJECT_TABLE[key], value)
+    return values
 
 
 def _integer_at_least(value: str, minimum: int) -> int:
@@ -283,6 +319,9 @@ def config_assignment(text: str) -> tuple[str, Any]:
     name, equals, value = text.partition("=")
     if not equals or not name.strip():
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    key = name.strip().removeprefix("object.")
+    if name.strip().startswith("object.") and key in OBJECT_TABLE:
+        name = OBJECT_TABLE[key]
     try:
         return name.strip(), parse_field(name.strip(), value)
     except ValueError as error:
@@ -300,7 +339,13 @@ def config_file(text: str) -> dict[str, Any]:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
         raise argparse.ArgumentTypeError(f"{path} is not TOML: {error}") from None
     try:
-        return {name: field_value(name, value) for name, value in table.items()}
+        values = {}
+        for name, value in table.items():
+            if name == "object" and isinstance(value, dict):
+                values.update(object_table(value, path.parent))
+            else:
+                values[name] = field_value(name, value)
+        return values
     except ValueError as error:
         raise argparse.ArgumentTypeError(f"{path}: {error}") from None
 
@@ -375,6 +420,13 @@ def config_from_args(
         check_law_params(config.law, config.law_params)
     except (TypeError, ValueError) as error:
         parser.error(str(error))
+    given = {*flags, *dict(getattr(args, "set", None) or [])}
+    if values.get("curvature") == "oracle" and "curvature" in given:
+        if not object_spec(scene_object(config)).analytic:
+            parser.error(
+                f"--curvature oracle: {config.object!r} has no analytic shape operator (a mesh or "
+                "MJCF object); use --curvature estimated"
+            )
     return config
 
 
@@ -446,7 +498,11 @@ def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None
         action=StoreExplicit,
         type=object_name,
         default=TrialConfig.object,
-        help="towel_roll (default), squirt_bottle (squirt) or detergent_bottle (detergent)",
+        help="towel_roll (default), squirt_bottle (squirt), detergent_bottle (detergent), the "
+        "shipped mug, rounded_box, hex_bottle, egg, or a PATH: a mesh (.obj, .stl, .ply) or an "
+        "MJCF file with one body (its make: --set object.mass=0.3, object.scale=0.001, "
+        "object.friction, object.density, object.rest=as_given, object.axis; or [object] in "
+        "--config)",
     )
     parser.add_argument(
         "--contacts",

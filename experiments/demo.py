@@ -22,7 +22,7 @@ import rerun as rr
 from experiments.cli import OneLineParser, object_name, output_path, positive_float
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cells import FingertipLoadCells
-from graspsim.model_files import OBJECTS
+from graspsim.model_files import object_spec
 from graspsim.posing import palm_over_object, place_palm
 from graspsim.robot_index import FINGERS
 from graspsim.scene import SceneConfig, build_scene
@@ -85,7 +85,7 @@ def _demo(args: argparse.Namespace, temporary: Path) -> int:
     """Close the hand for ``args.seconds``, trace to ``temporary``, rename it to ``args.rerun``."""
     scene = build_scene(SceneConfig(object=args.object))
     model, data, robot = scene.model, scene.data, scene.robot
-    obj = OBJECTS[args.object]
+    obj = object_spec(args.object)
     kinematics = RobotKinematics()
     palm = palm_over_object(scene, kinematics, tip_depth=0.07)
     place_palm(scene, kinematics, palm)

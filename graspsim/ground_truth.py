@@ -92,8 +92,13 @@ def collisions(scene: Scene) -> Collisions:
 
 
 def object_axis(scene: Scene) -> np.ndarray:
-    """World direction of the object's major axis (its body z)."""
-    return scene.data.xmat[scene.object_body].reshape(3, 3)[:, 2].copy()
+    """World direction of the object's major axis (its body z for the paper's objects, else the
+    axis its model gives, :attr:`graspsim.model_files.ObjectSpec.major_axis`)."""
+    rotation = scene.data.xmat[scene.object_body].reshape(3, 3)
+    axis = scene.major_axis
+    if axis[0] == 0.0 and axis[1] == 0.0 and axis[2] == 1.0:
+        return rotation[:, 2].copy()
+    return rotation @ axis
 
 
 #: Tilt (rad) past which the object counts as tipped over.

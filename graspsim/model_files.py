@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 
@@ -81,6 +82,12 @@ class ObjectSpec:
         radius: radius of the circle that bounds the cross-section (m), for pre-grasp placement.
         radius_scale: how much a variant's cross-section (x, y) is stretched against the file's.
         mass_scale: how much a variant's mass (and inertia) is scaled against the file's.
+        major_axis: the major axis in the body frame (the orientation metric's; z for the
+            paper's objects).
+        body_offset: the body frame's position relative to the resting centre (the point
+            ``half_height`` above the table that the placement aims about; 0 for the paper's).
+        analytic: whether graspsim/oracle_curvature.py knows the shape's curvature (the paper's
+            objects only: a mesh has no analytic shape operator).
     """
 
     name: str
@@ -89,6 +96,9 @@ class ObjectSpec:
     radius: float
     radius_scale: float = 1.0
     mass_scale: float = 1.0
+    major_axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    body_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    analytic: bool = True
 
 
 OBJECTS: dict[str, ObjectSpec] = {
@@ -100,24 +110,79 @@ OBJECTS: dict[str, ObjectSpec] = {
 }
 
 
+#: The shipped shapes beyond the paper's (models/objects/, made by scripts/make_objects.py from
+#: trimesh primitives and booleans): name -> MJCF. Their geometry is read from the files.
+SHIPPED_OBJECTS: dict[str, Path] = {
+    name: MODELS_DIR / "objects" / f"{name}.xml"
+    for name in ("mug", "rounded_box", "hex_bottle", "egg")
+}
+
 #: Separates a variant's base object from its scales in a variant key.
 VARIANT_SEPARATOR = "@"
 
 
+def known_objects() -> list[str]:
+    """The names of the built-in objects: the paper's and the shipped shapes."""
+    return [*OBJECTS, *SHIPPED_OBJECTS]
+
+
 def object_spec(name: str) -> ObjectSpec:
-    """The :class:`ObjectSpec` called ``name`` (an object or a :func:`variant_name` key); a
-    ``ValueError`` listing the known ones if not."""
+    """The :class:`ObjectSpec` called ``name``: a built-in object, a :func:`variant_name` key of
+    one of the paper's, a shipped shape (:data:`SHIPPED_OBJECTS`) or the path (key) of a mesh or
+    MJCF file (graspsim/user_objects.py); a ``ValueError`` listing the known ones if not, one
+    saying what is wrong with a file."""
+    from graspsim import user_objects
+
+    if name in SHIPPED_OBJECTS or user_objects.is_object_path(name):
+        return _file_object_spec(name)
     base, separator, scales = name.partition(VARIANT_SEPARATOR)
     try:
         spec = OBJECTS[base]
     except KeyError:
-        known = ", ".join(sorted(OBJECTS))
-        raise ValueError(f"unknown object {name!r} (known: {known})") from None
+        if base in SHIPPED_OBJECTS:
+            raise ValueError(
+                f"object variants are of the paper's objects ({', '.join(OBJECTS)}), not {base!r}"
+            ) from None
+        known = ", ".join(known_objects())
+        raise ValueError(
+            f"unknown object {name!r} (known: {known}, or a mesh .obj/.stl/.ply or MJCF .xml file)"
+        ) from None
     if not separator:
         return spec
     radius_scale, mass_scale = _parse_scales(name, scales)
     return replace(
         spec, radius=spec.radius * radius_scale, radius_scale=radius_scale, mass_scale=mass_scale
+    )
+
+
+@lru_cache(maxsize=64)
+def _file_object_spec(name: str) -> ObjectSpec:
+    """The spec of a shipped shape or of a file object's key (see graspsim/user_objects.py)."""
+    from graspsim import user_objects
+
+    if name in SHIPPED_OBJECTS:
+        xml = SHIPPED_OBJECTS[name]
+    else:
+        path, options = user_objects.parse_key(name)
+        if user_objects.is_mesh_path(name):
+            xml = user_objects.mesh_object_xml(path, options)
+        elif options.non_default():
+            raise user_objects.ObjectError(
+                f"the MJCF object {path} keeps its own mass, friction and scale (the object "
+                f"options {', '.join(options.non_default())} are for meshes)"
+            )
+        else:
+            xml = path
+    _, body = user_objects.load_object_mjcf(xml)
+    geometry = user_objects.mjcf_geometry(xml)
+    return ObjectSpec(
+        body,
+        xml,
+        geometry.half_height,
+        geometry.radius,
+        major_axis=geometry.major_axis,
+        body_offset=geometry.body_offset,
+        analytic=False,
     )
 
 

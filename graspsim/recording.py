@@ -26,6 +26,7 @@ import rerun.blueprint as rrb
 from graspsim.scene import Scene
 from graspsim.trial import TrialConfig, TrialRecord, scene_for
 from graspsim.trial.run import robot_config
+from graspsim.user_objects import COLLISION_GROUP
 
 ARROW_LENGTH = 0.03  # m, drawn length of a unit normal
 FORCE_SCALE = 0.02  # m per N
@@ -40,8 +41,8 @@ def _log_geometry(rec: rr.RecordingStream, scene: Scene, bodies: list[int]) -> N
     model = scene.model
     for geom in range(model.ngeom):
         body = int(model.geom_bodyid[geom])
-        if body not in bodies:
-            continue
+        if body not in bodies or model.geom_group[geom] == COLLISION_GROUP:
+            continue  # a mesh object's collision pieces: its whole mesh is drawn instead
         path = f"world/{model.body(body).name}/{model.geom(geom).name or f'geom{geom}'}"
         size = model.geom_size[geom]
         colour = (np.clip(model.geom_rgba[geom], 0, 1) * 255).astype(np.uint8)

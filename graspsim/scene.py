@@ -11,6 +11,7 @@ import sys
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from functools import lru_cache
 
 import mujoco
@@ -18,6 +19,7 @@ import numpy as np
 
 from graspsim.model_files import MODELS_DIR, ROBOT_XML, TABLE_XML, object_spec
 from graspsim.robot_index import RobotIndex
+from graspsim.user_objects import load_object_mjcf
 
 #: Arm pose the scene starts in: elbow bent, hand above the table, palm facing down and forward.
 HOME_ARM_QPOS = np.array([0.0, 0.6, 0.0, 1.9, 0.0, 0.5, 0.0])
@@ -59,6 +61,8 @@ class Scene:
     object_hold_eq: int
     object_geom_mask: np.ndarray
     environment_geom_mask: np.ndarray
+    #: The object's major axis in its body frame (:attr:`ObjectSpec.major_axis`).
+    major_axis: np.ndarray = dataclass_field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
 
     def hold_object(self, held: bool) -> None:
         """Switch the weld that keeps the object in place (off for the lift test)."""
@@ -84,17 +88,22 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
     data = mujoco.MjData(model)
     object_body = model.body(obj.name).id
     table_body = model.body("table").id
+    # The object's colliding geoms (a mesh object's whole visual mesh collides with nothing).
+    object_geom_mask = (model.geom_bodyid == object_body) & (
+        (model.geom_contype != 0) | (model.geom_conaffinity != 0)
+    )
     scene = Scene(
         config=config,
         model=model,
         data=data,
         robot=RobotIndex.from_model(model),
         object_body=object_body,
-        object_geoms=np.flatnonzero(model.geom_bodyid == object_body),
+        object_geoms=np.flatnonzero(object_geom_mask),
         table_geoms=np.flatnonzero(model.geom_bodyid == table_body),
         object_hold_eq=model.equality(OBJECT_HOLD).id,
-        object_geom_mask=model.geom_bodyid == object_body,
+        object_geom_mask=object_geom_mask,
         environment_geom_mask=(model.geom_bodyid == table_body) | (model.geom_bodyid == 0),
+        major_axis=np.asarray(obj.major_axis, dtype=float),
     )
     scene.reset()
     return scene
@@ -113,11 +122,20 @@ def _compose(config: SceneConfig) -> mujoco.MjModel:
 
     top = config.table_pos[2]
     half_yaw = 0.5 * config.object_yaw
+    position = [config.object_xy[0], config.object_xy[1], top + obj.half_height]
+    if any(obj.body_offset):
+        # The body frame away from the resting centre (an MJCF object as given), yawed with it.
+        c, s = np.cos(config.object_yaw), np.sin(config.object_yaw)
+        dx, dy, dz = obj.body_offset
+        position = [position[0] + c * dx - s * dy, position[1] + s * dx + c * dy, position[2] + dz]
     object_frame = world.add_frame(
-        pos=[config.object_xy[0], config.object_xy[1], top + obj.half_height],
+        pos=position,
         quat=[np.cos(half_yaw), 0.0, 0.0, np.sin(half_yaw)],
     )
-    object_spec_ = mujoco.MjSpec.from_file(str(obj.xml))
+    if obj.analytic:
+        object_spec_ = mujoco.MjSpec.from_file(str(obj.xml))
+    else:
+        object_spec_, _ = load_object_mjcf(obj.xml)
     if (obj.radius_scale, obj.mass_scale) != (1.0, 1.0):
         _scale_object(object_spec_, obj.name, obj.radius_scale, obj.mass_scale)
     object_frame.attach_body(object_spec_.body(obj.name), "", "")

@@ -30,6 +30,13 @@ from graspsim.grasp_contacts import FINGER_GROUPS
 from graspsim.model_files import is_variant, object_spec
 from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
 from graspsim.scene import physics_timestep
+from graspsim.user_objects import (
+    DEFAULT_DENSITY,
+    DEFAULT_FRICTION,
+    ObjectOptions,
+    is_object_path,
+    object_key,
+)
 
 #: Sources of the shape operators for a law that needs curvature (``TrialConfig.curvature``).
 CURVATURE_SOURCES = ("oracle", "estimated")
@@ -51,6 +58,25 @@ def substeps(control_hz: float) -> int:
             f"(rates of {1 / step:g} Hz / n, e.g. 25, 50, 100, 125, 250 Hz)"
         )
     return count
+
+
+#: The fields that make a mesh object (graspsim/user_objects.py ObjectOptions).
+OBJECT_MAKE_FIELDS = (
+    "object_mass",
+    "object_density",
+    "object_friction",
+    "object_file_scale",
+    "object_rest",
+    "object_axis",
+)
+
+
+def scene_object(config: TrialConfig) -> str:
+    """The object key the robot's scene is built of: ``config.object``, with a mesh's
+    ``object_*`` fields folded in (:func:`graspsim.user_objects.object_key`)."""
+    if not is_object_path(config.object):
+        return config.object
+    return object_key(config.object, config.object_options())
 
 
 def check_law_params(law: str, params: dict) -> None:
@@ -154,8 +180,18 @@ class TrialConfig:
     state_jitter: float = 0.0
 
     def __post_init__(self) -> None:
-        object_spec(self.object)
+        self._check_object()
         if self.contacts not in FINGER_GROUPS:
+    # A mesh object's make (graspsim/user_objects.py; ``[object]`` in a TOML config): its mass
+    # (kg; None: density times the mesh's volume), density (kg/m³), sliding μ, the factor from
+    # its file's units to metres, its rest on the table ("stable" or "as_given") and its major
+    # axis ("inertia", or "x", "y", "z" of the file). For built-in objects they stay at defaults.
+    object_mass: float | None = None
+    object_density: float = DEFAULT_DENSITY
+    object_friction: float = DEFAULT_FRICTION
+    object_file_scale: float = 1.0
+    object_rest: str = "stable"
+    object_axis: str = "inertia"
             raise ValueError(f"contacts must be 2 or 3, got {self.contacts!r}")
         if self.law not in LAWS:
             raise ValueError(f"unknown law {self.law!r} (known: {', '.join(sorted(LAWS))})")
@@ -196,6 +232,40 @@ class TrialConfig:
         for name in ("noise_scale", "bias_drift"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
+
+    def object_options(self) -> ObjectOptions:
+        """The ``object_*`` fields as :class:`graspsim.user_objects.ObjectOptions`."""
+        return ObjectOptions(
+            mass=self.object_mass,
+            density=self.object_density,
+            friction=self.object_friction,
+            scale=self.object_file_scale,
+            rest=self.object_rest,
+            axis=self.object_axis,
+        )
+
+    def _check_object(self) -> None:
+        """ValueError unless the object (and a file object's make) is one; a mesh or MJCF
+        object has no analytic curvature for a law that needs it."""
+        if not isinstance(self.object, str):
+            raise ValueError(f"object must be a name or a file path, got {self.object!r}")
+        options = self.object_options()
+        if not is_object_path(self.object) and options.non_default():
+            raise ValueError(
+                f"object {self.object!r} is built in: the object_* fields "
+                f"({', '.join(options.non_default())}) are for a mesh given by its path"
+            )
+        spec = object_spec(scene_object(self))
+        if not spec.analytic and (self.object_scale, self.mass_scale) != (1.0, 1.0):
+            raise ValueError(
+                f"object_scale and mass_scale vary the paper's objects; for {self.object!r} give "
+                "object_file_scale and object_mass"
+            )
+        if not spec.analytic and self.curvature == "oracle" and LAW_SPECS[self.law].needs_curvature:
+            raise ValueError(
+                f"curvature oracle: {self.object!r} has no analytic shape operator (a mesh or "
+                f"MJCF object); the {self.law} law needs curvature estimated"
+            )
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if not (isinstance(self.dropout, int | float) and 0.0 <= self.dropout < 1.0):
             raise ValueError(f"dropout must be a share in [0, 1), got {self.dropout!r}")

@@ -18,9 +18,10 @@ from graspsim.trial.robot import TrialRobot
 PREGRASP_DRAWS = 200
 #: Two contacts: pre-grasp draws that share one drawn contact-line angle.
 LINE_ANGLE_DRAWS = 50
-#: Geom groups the aiming ray sees: 0 (objects); the robot's geoms are group 2 and static geoms
+#: Geom groups the aiming ray sees: 0 (objects) and 3 (a mesh object's collision pieces, not
+#: drawn; its whole visual mesh is group 1); the robot's geoms are group 2 and static geoms
 #: (table, floor) are excluded by the ray call.
-OBJECT_GEOM_GROUPS = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
+OBJECT_GEOM_GROUPS = np.array([1, 0, 0, 1, 0, 0], dtype=np.uint8)
 #: Pre-grasp arm poses keep this far from every joint limit (rad).
 PREGRASP_LIMIT_ROOM = 0.1
 #: Settling time with the hand open before the load cells are tared (s).
