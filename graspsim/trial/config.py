@@ -178,10 +178,6 @@ class TrialConfig:
     #: (e.g. 1e-12) that measures how the regression's checks fare under pure numerical noise
     #: (experiments/regression.py); 0 leaves the trial as it was.
     state_jitter: float = 0.0
-
-    def __post_init__(self) -> None:
-        self._check_object()
-        if self.contacts not in FINGER_GROUPS:
     # A mesh object's make (graspsim/user_objects.py; ``[object]`` in a TOML config): its mass
     # (kg; None: density times the mesh's volume), density (kg/m³), sliding μ, the factor from
     # its file's units to metres, its rest on the table ("stable" or "as_given") and its major
@@ -192,6 +188,10 @@ class TrialConfig:
     object_file_scale: float = 1.0
     object_rest: str = "stable"
     object_axis: str = "inertia"
+
+    def __post_init__(self) -> None:
+        self._check_object()
+        if self.contacts not in FINGER_GROUPS:
             raise ValueError(f"contacts must be 2 or 3, got {self.contacts!r}")
         if self.law not in LAWS:
             raise ValueError(f"unknown law {self.law!r} (known: {', '.join(sorted(LAWS))})")
@@ -224,14 +224,6 @@ class TrialConfig:
         if not 0.0 < self.avoidance_gain <= 1.0:
             raise ValueError(f"avoidance_gain must be in (0, 1], got {self.avoidance_gain!r}")
         self._check_perturbations()
-
-    def _check_perturbations(self) -> None:
-        """ValueError unless the perturbation fields (the robustness sweep's) are in range."""
-        if not (isinstance(self.state_jitter, int | float) and np.isfinite(self.state_jitter)):
-            raise ValueError(f"state_jitter must be a finite number, got {self.state_jitter!r}")
-        for name in ("noise_scale", "bias_drift"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
 
     def object_options(self) -> ObjectOptions:
         """The ``object_*`` fields as :class:`graspsim.user_objects.ObjectOptions`."""
@@ -266,6 +258,14 @@ class TrialConfig:
                 f"curvature oracle: {self.object!r} has no analytic shape operator (a mesh or "
                 f"MJCF object); the {self.law} law needs curvature estimated"
             )
+
+    def _check_perturbations(self) -> None:
+        """ValueError unless the perturbation fields (the robustness sweep's) are in range."""
+        if not (isinstance(self.state_jitter, int | float) and np.isfinite(self.state_jitter)):
+            raise ValueError(f"state_jitter must be a finite number, got {self.state_jitter!r}")
+        for name in ("noise_scale", "bias_drift"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if not (isinstance(self.dropout, int | float) and 0.0 <= self.dropout < 1.0):
             raise ValueError(f"dropout must be a share in [0, 1), got {self.dropout!r}")

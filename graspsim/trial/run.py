@@ -34,8 +34,8 @@ from graspsim.trial.outcome import Outcome
 from graspsim.trial.record import TrialObserver, TrialRecord, curvature_source, oracle_curvature
 from graspsim.trial.robot import TrialRobot
 from graspsim.trial.synthesis import SynthesisResult, synthesize
-from graspsim.validation import grasp_epsilon
 from graspsim.user_objects import is_object_path
+from graspsim.validation import grasp_epsilon
 
 
 def run_trial(
@@ -60,10 +60,10 @@ def _at_defaults(config: TrialConfig, *names: str) -> bool:
 def robot_config(config: TrialConfig) -> TrialConfig:
     """The configuration the robot runs: ``config`` itself, or, when the object is scaled, the
     same with its object variant (model and vision model alike) as the object."""
-    if _at_defaults(config, "object_scale", "mass_scale"):
     if is_object_path(config.object):  # a mesh or MJCF file: its make folded into the key
         defaults = {f: getattr(TrialConfig, f) for f in OBJECT_MAKE_FIELDS}
         return dataclasses.replace(config, object=scene_object(config), **defaults)
+    if _at_defaults(config, "object_scale", "mass_scale"):
         return config
     return dataclasses.replace(
         config,
