@@ -52,9 +52,8 @@ def hex_bottle() -> trimesh.Trimesh:
     corner, rim, height = 0.035, 0.005, 0.15
     angles = np.arange(6) * np.pi / 3
     post = trimesh.creation.cylinder(rim, height, sections=24)
-    points = np.concatenate(
-        [post.vertices + [(corner - rim) * np.cos(a), (corner - rim) * np.sin(a), 0] for a in angles]
-    )
+    offsets = (corner - rim) * np.column_stack([np.cos(angles), np.sin(angles), np.zeros(6)])
+    points = np.concatenate([post.vertices + offset for offset in offsets])
     body = trimesh.convex.convex_hull(points)
     body.apply_translation([0.0, 0.0, height / 2])
     shoulder = trimesh.creation.cone(corner * np.cos(np.pi / 6), 0.05, sections=48)
