@@ -19,6 +19,7 @@ from experiments.cli import (
     add_curvature_argument,
     add_executor_arguments,
     add_max_ticks_argument,
+    add_regrasps_argument,
     add_workers_argument,
     executor_from_args,
     non_negative_int,
@@ -55,6 +56,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_h
     add_workers_argument(parser)
     add_executor_arguments(parser)
     add_curvature_argument(parser)
+    add_regrasps_argument(parser)
     parser.add_argument(
         "--out",
         type=output_path,

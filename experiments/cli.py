@@ -182,6 +182,7 @@ VALUE_FLAGS: dict[str, str] = {
     "rate": "control_hz",
     "force": "force_setpoint",
     "curvature": "curvature",
+    "regrasps": "regrasps",
 }
 #: Command switches (``store_true``) that set a boolean TrialConfig field when on:
 #: flag destination -> (field, its value when the switch is on).
@@ -487,6 +488,20 @@ def add_curvature_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_regrasps_argument(parser: argparse.ArgumentParser) -> None:
+    """``--regrasps N``: TrialConfig.regrasps (graspsim/trial/regrasp.py)."""
+    parser.add_argument(
+        "--regrasps",
+        action=StoreExplicit,
+        type=non_negative_int,
+        default=TrialConfig.regrasps,
+        metavar="N",
+        help="after an attempt that ends blocked, contact_lost, joint_limit or timeout, open the "
+        "hand, back off and place again from a pre-grasp chosen with what the attempt sensed, "
+        f"up to N times (default {TrialConfig.regrasps}: the paper's single attempt)",
+    )
+
+
 def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None:
     """The flags of a one-trial command (``experiments.trial``, ``experiments.view``): the
     object, contacts, law, seed, timeout, rate, force setpoint, noise, hold, avoidance, curvature
@@ -546,3 +561,4 @@ def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None
     add_avoidance_argument(parser)
     add_config_arguments(parser)
     add_curvature_argument(parser)
+    add_regrasps_argument(parser)

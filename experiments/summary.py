@@ -43,7 +43,8 @@ def trial_seed(base: int, index: int) -> int:
 
 
 def experiment_name(config: TrialConfig) -> str:
-    """``towel_roll_2``, ``squirt_bottle``, ...; a non-default law or a free object is appended."""
+    """``towel_roll_2``, ``squirt_bottle``, ...; a non-default law, a free object, no avoidance
+    or regrasps are appended."""
     name = f"towel_roll_{config.contacts}" if config.object == "towel_roll" else config.object
     if config.object != "towel_roll" and config.contacts != 2:
         name += f"_{config.contacts}"
@@ -53,6 +54,8 @@ def experiment_name(config: TrialConfig) -> str:
         name += "_free"
     if not config.avoidance:
         name += "_no_avoidance"
+    if config.regrasps:
+        name += f"_regrasps{config.regrasps}"
     return name
 
 

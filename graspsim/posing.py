@@ -98,7 +98,10 @@ class OpenHandModel:
     after IK.
     """
 
-    def __init__(self, scene: Scene, spread: float) -> None:
+    def __init__(self, scene: Scene, spread: float, preview: np.ndarray | None = None) -> None:
+        """``preview``: the inner angles (rad) the closing previews step through (default
+        :data:`CLOSING_PREVIEW`)."""
+        self._preview = CLOSING_PREVIEW if preview is None else np.asarray(preview, dtype=float)
         model = scene.model
         self._model = model
         self._data = mujoco.MjData(model)
@@ -118,7 +121,7 @@ class OpenHandModel:
         self._moving = np.concatenate(self._fingers)
         self._rigid = np.setdiff1d(self._hand, self._moving)
         self._rotations, self._positions = [], []
-        for inner in CLOSING_PREVIEW:
+        for inner in self._preview:
             rotation, position = self._local_poses(scene, spread, inner)
             self._rotations.append(rotation)
             self._positions.append(position)
@@ -173,7 +176,7 @@ class OpenHandModel:
         first."""
         touch = np.full(len(FINGERS), np.inf)
         open_fingers = list(range(len(FINGERS)))
-        for step in range(1, len(CLOSING_PREVIEW)):
+        for step in range(1, len(self._preview)):
             self._pose(palm, step)
             for finger in list(open_fingers):
                 geoms = self._fingers[finger]
@@ -184,10 +187,47 @@ class OpenHandModel:
                 if pad_hit or blocked:
                     open_fingers.remove(finger)
                     if pad_hit and not blocked:
-                        touch[finger] = CLOSING_PREVIEW[step]
+                        touch[finger] = self._preview[step]
             if not open_fingers:
                 break
         return touch
+
+    def closing_normals(self, palm: pin.SE3, reach: float = 0.003) -> np.ndarray:
+        """Per finger (FINGERS order), the object's outward unit normal (world) where its pad
+        first comes within ``reach`` (m) of the object's model as all fingers close together
+        from ``palm`` over the preview's inner angles, NaN for a pad that does not. Only the
+        pads are previewed (unlike :meth:`closing_touch`, a link in the way does not count: in
+        the trial the collision avoidance makes room for it). The normal is read from the
+        nearest points of the pad and the object (``mj_geomDistance``'s witness segment) at
+        that step, or at the step before when the pad already overlaps, so it is defined; a pad
+        that overlaps the object from the start has none. A planner's query, for the regrasp
+        (:mod:`graspsim.trial.regrasp`)."""
+        normals = np.full((len(FINGERS), 3), np.nan)
+        fromto = np.zeros(6)
+        before: list[np.ndarray | None] = [None] * len(FINGERS)
+        done = np.zeros(len(FINGERS), dtype=bool)
+        for step in range(len(self._preview)):
+            self._pose(palm, step)
+            for finger in np.flatnonzero(~done):
+                pad = int(self._fingers[finger][0])
+                best, direction = np.inf, np.zeros(3)
+                for geom in self._object:
+                    distance = mujoco.mj_geomDistance(
+                        self._model, self._data, pad, int(geom), CLEARANCE_DISTMAX, fromto
+                    )
+                    if distance < best:
+                        best, direction = distance, fromto[:3] - fromto[3:]
+                length = float(np.linalg.norm(direction))
+                here = direction / length if best > 0.0 and length > 1e-9 else None
+                if best <= reach:
+                    done[finger] = True
+                    normal = here if here is not None else before[finger]
+                    if normal is not None:
+                        normals[finger] = normal
+                before[finger] = here
+            if done.all():
+                break
+        return normals
 
 
 def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from graspsim.grasp_contacts import FINGER_GROUPS, grasp_contacts
+from graspsim.pregrasp import PreGrasp
 from graspsim.robot_index import FINGERS
 from graspsim.trial.outcome import Outcome, Stop, check_stop
 from graspsim.trial.placement import place
@@ -19,10 +20,12 @@ CLOSING_ATTEMPTS = 10
 @dataclass(frozen=True)
 class Preparation:
     """Placement and closing: ``start_failure`` says why no start was found (an unstable
-    trial); ``stop`` is the outcome that ended the closing early, if one did."""
+    trial); ``stop`` is the outcome that ended the closing early, if one did; ``pregrasp`` the
+    last placement's pre-grasp (for a regrasp, :mod:`graspsim.trial.regrasp`)."""
 
     start_failure: str = ""
     stop: Stop | None = None
+    pregrasp: PreGrasp | None = None
 
 
 def close(robot: TrialRobot) -> Stop | None:
@@ -61,5 +64,5 @@ def prepare(robot: TrialRobot, rng: np.random.Generator) -> Preparation:
             return Preparation(start_failure=placement.reason)
         stop = close(robot)
         if stop is None or stop.outcome != Outcome.CONTACT_LOST:
-            return Preparation(stop=stop)
-    return Preparation(stop=stop)
+            return Preparation(stop=stop, pregrasp=placement.pregrasp)
+    return Preparation(stop=stop, pregrasp=placement.pregrasp)

@@ -154,6 +154,10 @@ class TrialConfig:
     avoidance_distance: float = MINIMUM_DISTANCE
     avoidance_detection: float = DETECTION_DISTANCE
     avoidance_gain: float = GAIN
+    #: Regrasps after an attempt that ended blocked, contact_lost, joint_limit or timeout: open,
+    #: back off, place again from a pre-grasp chosen with what the attempt sensed
+    #: (graspsim/trial/regrasp.py); 0 (the paper's procedure): every trial is its first attempt.
+    regrasps: int = 0
     # Perturbations (the robustness sweep, experiments/robustness.py). The defaults leave a trial
     # bit for bit as it was; the models are those of graspsim/load_cell_noise.py
     # (PerturbedLoadCellNoise), graspsim/scene.py (pad friction) and graspsim/model_files.py
@@ -223,6 +227,10 @@ class TrialConfig:
             raise ValueError("need 0 <= avoidance_distance < avoidance_detection")
         if not 0.0 < self.avoidance_gain <= 1.0:
             raise ValueError(f"avoidance_gain must be in (0, 1], got {self.avoidance_gain!r}")
+        if not (isinstance(self.regrasps, int) and not isinstance(self.regrasps, bool)) or (
+            self.regrasps < 0
+        ):
+            raise ValueError(f"regrasps must be a whole number >= 0, got {self.regrasps!r}")
         self._check_perturbations()
 
     def object_options(self) -> ObjectOptions:

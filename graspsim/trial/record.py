@@ -56,6 +56,11 @@ class TrialRecord:
     #: The object's motion during synthesis (graspsim.ground_truth.ObjectMotion; ground truth).
     object_motion: dict = field(default_factory=dict)
     trace: list[dict] = field(default_factory=list, repr=False)
+    #: Every attempt of a trial run with ``regrasps > 0`` (graspsim/trial/regrasp.py
+    #: ``Attempt.to_json``: outcome, ticks, start and final orientation, reason, approach,
+    #: transit ticks, what the planner avoided), first to last; the fields above are the last
+    #: attempt's. Empty, and left out of ``to_json``, when the trial ran without regrasps.
+    attempts: list[dict] = field(default_factory=list)
 
     @classmethod
     def failed(cls, config: TrialConfig, seed: int, reason: str, wall_s: float) -> TrialRecord:
@@ -86,6 +91,8 @@ class TrialRecord:
     def to_json(self, with_history: bool = True) -> dict:
         """A JSON-ready dict (no per-tick contact trace; the rerun recording holds that)."""
         skip = {"trace"} if with_history else {"trace", "history"}
+        if not self.attempts:
+            skip.add("attempts")
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
 
 

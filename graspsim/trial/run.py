@@ -32,6 +32,7 @@ from graspsim.trial.config import OBJECT_MAKE_FIELDS, TrialConfig, scene_object
 from graspsim.trial.lift import lift_test
 from graspsim.trial.outcome import Outcome
 from graspsim.trial.record import TrialObserver, TrialRecord, curvature_source, oracle_curvature
+from graspsim.trial.regrasp import Attempt, regrasp
 from graspsim.trial.robot import TrialRobot
 from graspsim.trial.synthesis import SynthesisResult, synthesize
 from graspsim.user_objects import is_object_path
@@ -114,6 +115,20 @@ def _run(
             if config.state_jitter:
                 robot.data.qpos[robot.robot.robot_qpos] += config.state_jitter
             synthesis = synthesize(robot, spec, law_params, observers)
+    attempts: list[dict] = []
+    if config.regrasps and not preparation.start_failure:
+        first = Attempt(
+            str(synthesis.outcome),
+            synthesis.ticks,
+            orientation_initial,
+            robot.orientation(),
+            synthesis.reason,
+            approach=preparation.pregrasp.approach.tolist() if preparation.pregrasp else [],
+        )
+        synthesis, tried, orientation_initial, initial_contacts = regrasp(
+            robot, placement_rng, spec, law_params, observers, synthesis, first, initial_contacts
+        )
+        attempts = [attempt.to_json() for attempt in tried]
     history = synthesis.history
     last = {key: (values[-1] if values else float("nan")) for key, values in history.items()}
     orientation_final = robot.orientation()
@@ -148,4 +163,5 @@ def _run(
         history=history,
         object_motion=synthesis.object_motion,
         trace=synthesis.trace,
+        attempts=attempts,
     )

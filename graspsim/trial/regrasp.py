@@ -1,0 +1,580 @@
+"""Regrasp: after a failed attempt, open the hand, back off along the approach, and place again
+from a new pre-grasp chosen with what the failed attempt sensed (``TrialConfig.regrasps``).
+
+The paper runs each start once (Sec. VII) and stops a trial that does not converge. An operator
+who watched it fail would open the hand, pull back and try again from elsewhere; this module does
+that, within the rule of docs/design.md section 2 (only sensed quantities, the robot's model and
+the object's model as from vision drive the robot):
+
+1. **What the attempt sensed.** The last sensed contact of each fingertip (positions and outward
+   normals from its load cell, :mod:`graspsim.contact_sensing`, as the trace of the attempt kept
+   them) is classified by the face of the object's model it lies on: an *end face* when its
+   normal is within 45° of the major axis of the object as vision knows it (top: along +axis,
+   bottom: along −axis), else the side. A failed attempt that had a contact on an end face (the
+   paper's Experiment 2 failure: one pad on the top face, the law driving the other two towards
+   the far end) marks that face to be avoided.
+2. **Opening and backing off** through the hybrid layer (the QP with every limit, avoidance
+   included, :func:`move`): the inner joints open to their lower limit with the arm held, then
+   the palm backs off :data:`BACK_OFF` along its current normal (an IK target from the encoders),
+   then the arm goes to a retreat pose :data:`RETREAT` behind the new pre-grasp along its approach,
+   and then in along that approach to the pre-grasp. Every tick runs the trial's stop check; the
+   object is moved by nothing but the robot (held by its weld as in every trial by default).
+3. **The new pre-grasp** (:func:`plan`): the trial's own pre-grasp sampler
+   (:func:`graspsim.pregrasp.sample_pregrasp`, the next draws of the trial's placement stream),
+   with the object's model at its vision pose on a private ``MjData`` (rays, the open hand's
+   clearance and the closing preview of :class:`graspsim.posing.OpenHandModel`, the whole arm's
+   collision check at the IK solution). A draw is kept if, besides place()'s checks, the
+   previewed close brings a pad of every virtual finger onto the object, none of them on an
+   avoided face, and its approach differs by at least :data:`MIN_APPROACH_CHANGE` from every
+   failed attempt's. When no draw within :data:`graspsim.trial.placement.PREGRASP_DRAWS` passes
+   the face rule, the regrasp keeps the first draw that passes the others (the record says so).
+
+The record keeps every attempt (:class:`Attempt`); the top-level fields are the last attempt's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from controllers import LAW_SPECS, LawSpec
+from graspsim.contact_memory import ContactMemory
+from graspsim.grasp_contacts import FINGER_GROUPS
+from graspsim.ground_truth import collisions
+from graspsim.kinematics import RobotKinematics
+from graspsim.model_files import object_spec
+from graspsim.posing import PALM_SITE, OpenHandModel, arm_configuration_for_palm
+from graspsim.pregrasp import PRESHAPE_SPREAD, PreGrasp, draw_line_angle, sample_pregrasp
+from graspsim.qp.tasks import JointVelocityTask
+from graspsim.robot_index import ARM_SLICE, FINGERS, HAND_SLICE
+from graspsim.scene import HOME_ARM_QPOS
+from graspsim.trial.closing import close
+from graspsim.trial.outcome import Outcome, Stop, check_stop
+from graspsim.trial.placement import (
+    LINE_ANGLE_DRAWS,
+    OBJECT_GEOM_GROUPS,
+    PREGRASP_DRAWS,
+    PREGRASP_LIMIT_ROOM,
+    TARE_SETTLE_S,
+)
+from graspsim.trial.record import TrialObserver
+from graspsim.trial.robot import TrialRobot
+from graspsim.trial.support_budget import SupportBudget
+from graspsim.trial.synthesis import SynthesisResult, synthesize
+
+#: The outcomes after which a trial regrasps (the others are the operator's stop, a collision,
+#: or a simulation failure, or success).
+REGRASP_OUTCOMES = frozenset(
+    {Outcome.BLOCKED, Outcome.CONTACT_LOST, Outcome.JOINT_LIMIT, Outcome.TIMEOUT}
+)
+#: The palm backs off this far along its normal after opening (m).
+BACK_OFF = 0.10
+#: The back-off's arm pose keeps this far from the joint limits (rad; the failed attempt may
+#: have ended at one, ``joint_limit``).
+BACK_OFF_LIMIT_ROOM = 0.0
+#: After backing off the hand rises this far, and it comes down this far above the new
+#: retreat pose (m): the way between two starts keeps off the table.
+LIFT = 0.06
+#: The way in's arm poses before the pre-grasp keep this far from the joint limits (rad).
+VIA_LIMIT_ROOM = 0.02
+#: Points at which a joint-space line of the way in is checked on the model.
+PATH_CHECKS = 12
+#: The new pre-grasp is entered from this far behind it along its approach (m).
+RETREAT = 0.08
+#: A contact normal within this angle of the major axis lies on an end face.
+END_FACE_ANGLE = np.radians(45.0)
+#: The palm's aim ray hits an end face when its hit lies within this of the model's top or
+#: bottom plane (m).
+END_FACE_BAND = 0.005
+#: A new approach differs from every failed one by at least this (rad).
+MIN_APPROACH_CHANGE = 0.1
+#: Joint-space moves: gain (1/s), speed cap (rad/s), arrival tolerance (rad) and time caps (s).
+MOVE_GAIN = 4.0
+MOVE_SPEED = 0.5
+MOVE_TOLERANCE = 3e-3
+OPEN_S = 2.0
+MOVE_S = 12.0
+#: The closing preview's inner angles (rad): the guarded close's whole range (0.6 rad/s for
+#: ``max_closing_s`` = 4 s reaches the inner joints' upper limit, 2.44 rad).
+PREVIEW = np.linspace(0.0, 2.4, 49)
+#: Pre-grasp draws a regrasp's planner tries (place() tries PREGRASP_DRAWS for a first start; the
+#: regrasp's checks are stricter).
+REGRASP_DRAWS = 2 * PREGRASP_DRAWS
+#: A previewed pad that comes this close to the object's model meets it (m): the guarded close
+#: stops at the first sensed touch, and a pad passing a few millimetres off the model's surface
+#: would be pressed onto it by the close's last steps.
+PAD_REACH = 0.012
+#: A regrasp whose close felt nothing places again, up to this many times (prepare() does the
+#: same for the first attempt).
+CLOSING_REPLACEMENTS = 3
+#: Fingertip contacts are read from the last this many ticks of the failed attempt's trace.
+SENSED_WINDOW = 50
+
+
+@dataclass
+class Attempt:
+    """One attempt of a trial: how it ended, after how many control ticks, its start and final
+    orientation (rad, docs/design.md section 4), its pre-grasp's approach (world unit vector),
+    and for a regrasp the control ticks its transit took and what the planner avoided."""
+
+    outcome: str
+    ticks: int
+    orientation_initial: float
+    orientation_final: float
+    reason: str = ""
+    approach: list[float] = field(default_factory=list)
+    transit_ticks: int = 0
+    avoided: str = ""
+    sensed_faces: str = ""
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class Planned:
+    """A regrasp's plan: the pre-grasp, the arm poses of the way in (above the retreat pose,
+    the retreat pose :data:`RETREAT` behind the pre-grasp along its approach, the pre-grasp),
+    what it avoided; or why there is none (``pregrasp`` None)."""
+
+    pregrasp: PreGrasp | None
+    path: list[np.ndarray] = field(default_factory=list)
+    avoided: str = ""
+    reason: str = ""
+
+
+def sensed_faces(trace: Sequence[dict], axis: np.ndarray) -> list[str]:
+    """The faces ("top", "bottom", "side") of the object on which the fingertips last sensed
+    contact over the last :data:`SENSED_WINDOW` ticks of ``trace`` (sensed normals from the
+    load cells, the major ``axis`` from vision), one entry per finger that sensed one."""
+    faces = []
+    window = list(trace)[-SENSED_WINDOW:]
+    for finger in range(len(FINGERS)):
+        normal = None
+        for entry in reversed(window):
+            if entry["sensed_active"][finger]:
+                normal = np.asarray(entry["sensed_normals"][finger], dtype=float)
+                break
+        if normal is not None:
+            faces.append(face_of(normal, axis))
+    return faces
+
+
+def face_of(normal: np.ndarray, axis: np.ndarray) -> str:
+    """The face of an outward ``normal``: "top" or "bottom" within :data:`END_FACE_ANGLE` of
+    ±``axis``, else "side"."""
+    along = float(np.dot(normal, axis) / max(np.linalg.norm(normal), 1e-12))
+    if along >= np.cos(END_FACE_ANGLE):
+        return "top"
+    if along <= -np.cos(END_FACE_ANGLE):
+        return "bottom"
+    return "side"
+
+
+# -- moving through the hybrid layer -----------------------------------------------------------
+
+
+def _goal_in_range(robot: TrialRobot, goal: np.ndarray) -> np.ndarray:
+    limit = robot.joint_limit
+    return np.clip(goal, limit.lower + limit.margin, limit.upper - limit.margin)
+
+
+def move(robot: TrialRobot, goal: np.ndarray, seconds: float) -> tuple[Stop | None, int, bool]:
+    """Drive the servo targets towards the joint targets ``goal`` (actuated order) through the
+    QP with every limit of the trial (velocity, joint range, the locked spread, the collision
+    avoidance), a proportional joint-velocity request capped at :data:`MOVE_SPEED`, then the
+    physics of the tick and the trial's stop check. Returns (the stop if one came, the control
+    ticks taken, whether the targets arrived within :data:`MOVE_TOLERANCE`)."""
+    goal = _goal_in_range(robot, goal)
+    locked = {robot.spread_var} if robot.config.contacts == 2 else set()
+    ticks = 0
+    for ticks in range(1, round(seconds / robot.dt) + 1):
+        robot.configuration.update(robot.q_target)
+        # One factor for every joint: the targets move along the straight joint-space line.
+        wanted = MOVE_GAIN * (goal - robot.q_target)
+        wanted[list(locked)] = 0.0
+        wanted *= min(1.0, MOVE_SPEED / max(float(np.abs(wanted).max()), 1e-12))
+        targets = {int(j): float(wanted[j]) for j in range(len(goal)) if j not in locked}
+        solution = robot.solver.solve(
+            robot.configuration, [JointVelocityTask(targets), robot.damping], robot.limits
+        )
+        robot.q_target += solution.x * robot.dt
+        robot.joint_limit.clip(robot.q_target)
+        robot.q_velocity = solution.x
+        robot.qp_path, robot.avoidance_rows = solution.path, solution.active_rows
+        robot.step()
+        stop = check_stop(robot.scene)
+        if stop is not None:
+            return stop, ticks, False
+        remaining = np.abs(goal - robot.q_target)
+        if locked:
+            remaining[list(locked)] = 0.0
+        if remaining.max() < MOVE_TOLERANCE:
+            robot.q_velocity = np.zeros_like(robot.q_velocity)
+            return None, ticks, True
+    return None, ticks, False
+
+
+# -- planning on the object's model -------------------------------------------------------------
+
+
+class _Planner:
+    """The object's model at its vision (resting) pose and the robot's model, on a private
+    ``MjData``: rays, the open hand's clearance and closing preview, the whole arm's collision
+    check at an IK solution. Nothing here touches the simulation."""
+
+    def __init__(self, robot: TrialRobot) -> None:
+        scene = robot.scene
+        self.robot = robot
+        self.data = mujoco.MjData(scene.model)
+        mujoco.mj_resetData(scene.model, self.data)
+        mujoco.mj_forward(scene.model, self.data)
+        self.scene = dataclasses.replace(scene, data=self.data)
+        self.hand = OpenHandModel(scene, PRESHAPE_SPREAD[robot.config.contacts], PREVIEW)
+        self.axis = self.data.xmat[scene.object_body].reshape(3, 3)[:, 2].copy()
+        self.up = np.array([0.0, 0.0, 1.0])
+        obj = object_spec(robot.config.object)
+        table = scene.config
+        self.obj = obj
+        self.centre = np.array([*table.object_xy, table.table_pos[2] + obj.half_height])
+        self._ray_geom = np.zeros(1, dtype=np.int32)
+        # The planner's own copy of the robot's model: its queries leave the trial's untouched.
+        self.kin = RobotKinematics(table.base_pos, table.base_quat)
+
+    def surface_distance(self, start: np.ndarray, direction: np.ndarray) -> float | None:
+        scene = self.scene
+        hit = mujoco.mj_ray(
+            scene.model, self.data, start, direction, OBJECT_GEOM_GROUPS, 0, -1, self._ray_geom
+        )
+        return hit if hit >= 0 and scene.object_geom_mask[self._ray_geom[0]] else None
+
+    def arm_for(
+        self, palm: pin.SE3, seed: np.ndarray, room: float = PREGRASP_LIMIT_ROOM
+    ) -> np.ndarray | None:
+        """The IK arm for ``palm`` from ``seed``, None unless exact and away from the limits."""
+        robot, kin = self.robot, self.kin
+        hand = (
+            robot.robot.coupling[HAND_SLICE, robot.spread_var]
+            * PRESHAPE_SPREAD[robot.config.contacts]
+        )
+        for start in (seed, HOME_ARM_QPOS):
+            arm, error = arm_configuration_for_palm(kin, palm, hand, arm_seed=start)
+            left = np.minimum(arm - kin.lower[ARM_SLICE], kin.upper[ARM_SLICE] - arm)
+            if error <= 1e-3 and left.min() >= room:
+                return arm
+        return None
+
+    def clear_at(self, arm: np.ndarray) -> bool:
+        """Whether the robot at ``arm`` with the hand open touches neither the object's model
+        (no link, palm or pad) nor the table (place()'s check, on the model)."""
+        robot, scene, data = self.robot, self.scene, self.data
+        mujoco.mj_resetData(scene.model, data)
+        data.qpos[robot.robot.arm_qpos] = arm
+        hand = (
+            robot.robot.coupling[HAND_SLICE, robot.spread_var]
+            * PRESHAPE_SPREAD[robot.config.contacts]
+        )
+        data.qpos[robot.robot.hand_qpos] = hand
+        mujoco.mj_forward(scene.model, data)
+        hits = collisions(scene)
+        if hits.palm_object or hits.robot_table:
+            return False
+        geoms = data.contact.geom[: data.ncon]
+        tips, on_object = robot.robot.tip_geom_mask, scene.object_geom_mask
+        pads = (tips[geoms[:, 0]] & on_object[geoms[:, 1]]) | (
+            tips[geoms[:, 1]] & on_object[geoms[:, 0]]
+        )
+        return not pads.any()
+
+    def clear_between(self, start: np.ndarray, end: np.ndarray) -> bool:
+        """Whether the straight joint-space line from arm ``start`` to ``end`` (the way
+        :func:`move` goes) is clear on the model, checked at :data:`PATH_CHECKS` points."""
+        return all(
+            self.clear_at(start + t * (end - start))
+            for t in np.linspace(0.0, 1.0, PATH_CHECKS + 1)[1:]
+        )
+
+    def faces_met(self, pre: PreGrasp, normals: np.ndarray) -> set[str]:
+        """The faces of the object's model the start ``pre`` puts the hand on: the face the
+        palm's normal aims at (its ray's hit, an end face within :data:`END_FACE_BAND` of the
+        model's top or bottom plane) and the faces where the previewed close brings a pad
+        (``normals``, :meth:`graspsim.posing.OpenHandModel.closing_normals`)."""
+        faces = {face_of(n, self.axis) for n in normals if np.isfinite(n).all()}
+        hit = self.surface_distance(pre.palm.translation, pre.approach)
+        if hit is not None:
+            height = float((pre.palm.translation + hit * pre.approach - self.centre) @ self.axis)
+            if height >= self.obj.half_height - END_FACE_BAND:
+                faces.add("top")
+            elif height <= -self.obj.half_height + END_FACE_BAND:
+                faces.add("bottom")
+            else:
+                faces.add("side")
+        return faces
+
+
+def plan(
+    robot: TrialRobot,
+    planner: _Planner,
+    rng: np.random.Generator,
+    avoid: set[str],
+    failed_approaches: Sequence[np.ndarray],
+    seed_arm: np.ndarray,
+) -> Planned:
+    """A new pre-grasp (see the module docstring, step 3), from the trial's placement stream."""
+    cfg = robot.config
+    base_xy = np.asarray(robot.scene.config.base_pos[:2])
+    fallback: Planned | None = None
+    line_angle = None
+    for draw in range(REGRASP_DRAWS):
+        if cfg.contacts == 2 and draw % LINE_ANGLE_DRAWS == 0:
+            line_angle = draw_line_angle(rng)
+        pre = sample_pregrasp(
+            rng,
+            planner.obj,
+            planner.centre,
+            cfg.contacts,
+            base_xy,
+            planner.surface_distance,
+            planner.hand,
+            line_angle,
+        )
+        if pre is None:
+            continue
+        if any(
+            np.arccos(np.clip(pre.approach @ a, -1.0, 1.0)) < MIN_APPROACH_CHANGE
+            for a in failed_approaches
+        ):
+            continue
+        normals = planner.hand.closing_normals(pre.palm, PAD_REACH)
+        touched = np.isfinite(normals).all(axis=1)
+        if not all(touched[list(group)].any() for group in FINGER_GROUPS[cfg.contacts]):
+            continue
+        faces = planner.faces_met(pre, normals)
+        on_avoided = bool(faces & avoid)
+        if on_avoided and fallback is not None:
+            continue
+        back = pin.SE3(pre.palm.rotation, pre.palm.translation - RETREAT * pre.approach)
+        above = pin.SE3(back.rotation, back.translation + LIFT * planner.up)
+        path = []
+        seed = seed_arm
+        for palm in (above, back, pre.palm):
+            room = VIA_LIMIT_ROOM if len(path) < 2 else PREGRASP_LIMIT_ROOM
+            arm = planner.arm_for(palm, seed, room=room)
+            if arm is None:
+                break
+            if not planner.clear_between(seed, arm):
+                break
+            path.append(arm)
+            seed = arm
+        if len(path) < 3:
+            continue
+        planned = Planned(pre, path, avoided=",".join(sorted(avoid)))
+        if not on_avoided:
+            return planned
+        fallback = dataclasses.replace(
+            planned, avoided=f"{planned.avoided} (no start without it: kept one on it)"
+        )
+    if fallback is not None:
+        return fallback
+    return Planned(
+        None, reason=f"regrasp: no reachable, collision-free pre-grasp in {REGRASP_DRAWS} draws"
+    )
+
+
+# -- the regrasp --------------------------------------------------------------------------------
+
+
+def _palm_backed_off(robot: TrialRobot, kin: RobotKinematics, distance: float) -> pin.SE3:
+    """The palm's pose now (encoders through the robot's model) moved back along its normal."""
+    q = robot.data.qpos[robot.robot.robot_qpos].copy()
+    kin.update(q)
+    palm = kin.placement(kin.frame_id(PALM_SITE))
+    return pin.SE3(palm.rotation, palm.translation - distance * palm.rotation[:, 2])
+
+
+def _fresh_memory(robot: TrialRobot) -> None:
+    """A new attempt starts with empty contact memory and the grip's budget at the setpoint."""
+    cfg = robot.config
+    estimates = cfg.curvature == "estimated" and LAW_SPECS[cfg.law].needs_curvature
+    robot.contact_memory = ContactMemory(len(FINGERS), cfg.memory_ticks, shapes=estimates)
+    budget = robot.budget
+    robot.budget = SupportBudget(
+        cfg.force_setpoint, cfg.min_force_setpoint, cfg.support_moment_budget, budget.base
+    )
+
+
+@dataclass
+class Transit:
+    """How a regrasp's transit went: the stop that ended it (a collision), or why it could
+    not go on (``failure``), and the control ticks it took."""
+
+    stop: Stop | None = None
+    failure: str = ""
+    ticks: int = 0
+    planned: Planned | None = None
+
+
+def transit(
+    robot: TrialRobot,
+    planner: _Planner,
+    rng: np.random.Generator,
+    avoid: set[str],
+    failed_approaches: Sequence[np.ndarray],
+) -> Transit:
+    """Open the hand, back off along the palm normal, plan the new pre-grasp and go there (in
+    along its approach), then settle and tare the load cells as place() does."""
+    result = Transit()
+    # 1. Open the hand and back off along the palm's normal at once (the pads leave the object
+    # as the palm retreats), the spread held.
+    seed = robot.q_target[robot.arm_vars].copy()
+    for distance in (BACK_OFF, BACK_OFF / 2, BACK_OFF / 4):
+        arm = planner.arm_for(
+            _palm_backed_off(robot, planner.kin, distance), seed, room=BACK_OFF_LIMIT_ROOM
+        )
+        if arm is not None:
+            break
+    else:
+        result.failure = "regrasp: no arm pose to back off to"
+        return result
+    goal = robot.q_target.copy()
+    goal[robot.arm_vars] = arm
+    goal[robot.inner_vars] = robot.joint_limit.lower[robot.inner_vars]
+    stop, ticks, _ = move(robot, goal, MOVE_S)
+    result.ticks += ticks
+    if stop is not None:
+        result.stop = Stop(stop.outcome, f"backing off: {stop.reason}")
+        return result
+    # 2. Up, away from the table, before the hand turns to the new start.
+    palm = _palm_backed_off(robot, planner.kin, 0.0)
+    arm = planner.arm_for(
+        pin.SE3(palm.rotation, palm.translation + LIFT * planner.up),
+        robot.q_target[robot.arm_vars],
+        room=BACK_OFF_LIMIT_ROOM,
+    )
+    if arm is not None:
+        goal = robot.q_target.copy()
+        goal[robot.arm_vars] = arm
+        stop, ticks, _ = move(robot, goal, MOVE_S)
+        result.ticks += ticks
+        if stop is not None:
+            result.stop = Stop(stop.outcome, f"lifting: {stop.reason}")
+            return result
+    # 3. Plan from what was sensed, then the retreat pose and in along the approach.
+    planned = plan(robot, planner, rng, avoid, failed_approaches, robot.q_target[robot.arm_vars])
+    result.planned = planned
+    if planned.pregrasp is None:
+        result.failure = planned.reason
+        return result
+    names = ("above the retreat", "retreat", "pre-grasp")
+    for arm, what in zip(planned.path, names, strict=True):
+        goal = robot.q_target.copy()
+        goal[robot.arm_vars] = arm
+        goal[robot.spread_var] = planned.pregrasp.spread
+        goal[robot.inner_vars] = robot.joint_limit.lower[robot.inner_vars]
+        stop, ticks, arrived = move(robot, goal, MOVE_S)
+        result.ticks += ticks
+        if stop is not None:
+            result.stop = Stop(stop.outcome, f"to the {what} pose: {stop.reason}")
+            return result
+        if not arrived:
+            result.failure = f"regrasp: the arm did not reach the {what} pose"
+            return result
+    # 4. As place(): hold there with the hand open, settle, tare; a fresh contact memory.
+    robot.hold(planned.path[-1], planned.pregrasp.spread)
+    robot.settle(TARE_SETTLE_S)
+    robot.sensor.tare(robot.data)
+    _fresh_memory(robot)
+    return result
+
+
+def regrasp(
+    robot: TrialRobot,
+    rng: np.random.Generator,
+    spec: LawSpec,
+    law_params: dict,
+    observers: Sequence[TrialObserver],
+    synthesis: SynthesisResult,
+    first: Attempt,
+    initial_contacts: list[dict],
+) -> tuple[SynthesisResult, list[Attempt], float, list[dict]]:
+    """Regrasp after ``synthesis`` (the first attempt, recorded in ``first``) while the last
+    attempt ended in :data:`REGRASP_OUTCOMES`, up to ``robot.config.regrasps`` times. Returns the
+    last attempt's synthesis, every attempt, and the last attempt's start orientation and true
+    start contacts (for the record)."""
+    attempts = [first]
+    orientation_initial = first.orientation_initial
+    planner = _Planner(robot)
+    avoid: set[str] = set()
+    failed = [np.asarray(first.approach)] if first.approach else []
+    for _ in range(robot.config.regrasps):
+        if synthesis.outcome not in REGRASP_OUTCOMES:
+            break
+        faces = sensed_faces(synthesis.trace, planner.axis)
+        if not faces:
+            faces = sensed_faces([_sensed_now(robot)], planner.axis)
+        attempts[-1].sensed_faces = ",".join(faces)
+        avoid |= {face for face in faces if face != "side"}
+        transit_ticks, stop = 0, None
+        for _ in range(CLOSING_REPLACEMENTS):
+            moved = transit(robot, planner, rng, avoid, failed)
+            transit_ticks += moved.ticks
+            if moved.stop is not None or moved.failure:
+                break
+            stop = close(robot)
+            if stop is None or stop.outcome != Outcome.CONTACT_LOST:
+                break
+            # The close felt nothing: place again (avoiding this approach too), as prepare() does.
+            failed.append(moved.planned.pregrasp.approach)
+        moved.ticks = transit_ticks
+        if moved.stop is not None or moved.failure:
+            # The robot could not place again: the trial ends with the transit's collision, or
+            # with the last attempt's outcome (the reason says why it did not go on).
+            if moved.stop is not None:
+                reason = f"regrasp transit: {moved.stop.reason}"
+                synthesis = SynthesisResult(moved.stop.outcome, 0, synthesis.size, reason)
+                attempts.append(
+                    Attempt(
+                        synthesis.outcome,
+                        0,
+                        float("nan"),
+                        robot.orientation(),
+                        synthesis.reason,
+                        transit_ticks=moved.ticks,
+                    )
+                )
+            else:
+                attempts[-1].reason = f"{attempts[-1].reason}; {moved.failure}".strip("; ")
+                synthesis.reason = attempts[-1].reason
+            break
+        pre = moved.planned.pregrasp
+        orientation_initial = robot.orientation()
+        initial_contacts = robot.true_contacts()
+        if stop is not None:
+            synthesis = SynthesisResult(stop.outcome, 0, float("nan"), stop.reason)
+        else:
+            synthesis = synthesize(robot, spec, law_params, observers)
+        attempts.append(
+            Attempt(
+                str(synthesis.outcome),
+                synthesis.ticks,
+                orientation_initial,
+                robot.orientation(),
+                synthesis.reason,
+                approach=pre.approach.tolist(),
+                transit_ticks=moved.ticks,
+                avoided=moved.planned.avoided,
+            )
+        )
+        failed.append(pre.approach)
+    return synthesis, attempts, orientation_initial, initial_contacts
+
+
+def _sensed_now(robot: TrialRobot) -> dict:
+    """A trace-like entry of the cells' reading now."""
+    sensed = robot.sensor.read(robot.data)
+    return {"sensed_active": sensed.active, "sensed_normals": sensed.normals}
