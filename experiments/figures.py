@@ -3,7 +3,9 @@
 - ``orientation.png``: hand orientation before (a) and after (b) grasp synthesis, counts of trials
   per bin over [0, π/2] (Figs. 4 and 6); in (b) the converged trials are stacked under the others
   (the paper's operator-stopped trials are our palm collisions). Each panel's title says how many
-  trials it counts (a trial without an orientation, a crashed one, is in neither).
+  trials it counts (a trial without an orientation, a crashed one, is in neither). A run with
+  regrasps (``--regrasps N``) shows three panels: (a) the first attempt's start, (b) the end of
+  the first attempt, (c) the end after at most N regrasps.
 - ``residuals.png``: mean true ε_f (a) and ε_m (b) against controller step over the converged
   trials (Figs. 5, 7 and 8: the paper averages the trials of the main peak), the step on a log
   axis so that the first few hundred steps, where the residuals fall, are not squeezed by the
@@ -62,17 +64,33 @@ def orientation_plot(summary: dict) -> Figure:
     orientation = summary["orientation"]
     edges = np.asarray(orientation["bin_edges"])
     centres, widths = (edges[:-1] + edges[1:]) / 2, np.diff(edges) * 0.9
-    converged = np.asarray(orientation["final_converged"])
-    others = np.asarray(orientation["final"]) - converged
-    figure, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharey=True)
-    axes[0].bar(centres, orientation["initial"], widths, color="tab:grey")
-    axes[0].set_title(f"(a) before: {_trials(int(np.sum(orientation['initial'])))}")
-    axes[1].bar(centres, converged, widths, color="tab:blue", label="converged")
-    axes[1].bar(centres, others, widths, bottom=converged, color="tab:orange", label="stopped")
-    axes[1].set_title(
-        f"(b) after: {_trials(int(np.sum(orientation['final'])))}, {int(converged.sum())} converged"
+    regrasp = summary.get("regrasp")
+    # With regrasps: (a) the first attempt's start, (b) its end, (c) the end after the regrasps.
+    panels = [("(b) after", orientation["final"], orientation["final_converged"])]
+    initial = orientation["initial"]
+    if regrasp:
+        first = regrasp["orientation"]
+        initial = first["initial"]
+        panels = [
+            ("(b) first attempt", first["first_final"], first["first_final_converged"]),
+            (
+                f"(c) within {regrasp['regrasps']} regrasps",
+                orientation["final"],
+                orientation["final_converged"],
+            ),
+        ]
+    figure, axes = plt.subplots(
+        1, 1 + len(panels), figsize=(4.5 * (1 + len(panels)), 3.6), sharey=True
     )
-    axes[1].legend(loc="upper left", frameon=False)
+    axes[0].bar(centres, initial, widths, color="tab:grey")
+    axes[0].set_title(f"(a) before: {_trials(int(np.sum(initial)))}")
+    for axis, (label, final, final_converged) in zip(axes[1:], panels, strict=True):
+        converged = np.asarray(final_converged)
+        others = np.asarray(final) - converged
+        axis.bar(centres, converged, widths, color="tab:blue", label="converged")
+        axis.bar(centres, others, widths, bottom=converged, color="tab:orange", label="stopped")
+        axis.set_title(f"{label}: {_trials(int(np.sum(final)))}, {int(converged.sum())} converged")
+        axis.legend(loc="upper left", frameon=False)
     for axis in axes:
         axis.set_xlim(edges[0], edges[-1])
         axis.set_xlabel("orientation (rad)")

@@ -7,6 +7,7 @@
 
     python -m experiments.results out/towel_roll_2 [OUT ...] --csv trials.csv
     python -m experiments.results out/towel_roll_2 --parquet history.parquet --history
+    python -m experiments.results out/towel_roll_3_regrasps2 --csv attempts.csv --attempts
 
 :func:`load` takes a run folder (its ``trials.jsonl``), a ``trials.jsonl``, a single record
 written by ``python -m experiments.trial --out record.json``, or a list of them, and returns one
@@ -23,6 +24,10 @@ crash, keeps its last record). Columns:
 - per finger ``f1``, ``f2``, ``f3``: ``final_contacts_<finger>_{position,normal,force}_{x,y,z}``
   and the same for ``initial_contacts`` (object frame, ground truth; NaN for a finger that
   did not touch), and ``final_contacts_count``, ``initial_contacts_count``;
+- ``attempts_count`` and ``first_attempt_<field>`` (``outcome``, ``ticks``,
+  ``orientation_initial``, ``orientation_final``, ``reason``, ``transit_ticks``, ``avoided``,
+  ``sensed_faces``): the trial's first attempt (a run with ``--regrasps N``; without regrasps
+  the trial itself, one attempt); every attempt in long format from :func:`load_attempts`;
 - any other field a record holds (``trace``, ``trace_error``, ...), nested dicts flattened with
   ``_`` (``pandas.json_normalize``);
 - ``run``: the run folder (or the file) the row came from, ``experiment``: the run's name from
@@ -61,7 +66,19 @@ from graspsim.trial.lift import LiftResult
 
 #: The record fields that do not become columns of :func:`load` (``history`` is
 #: :func:`load_history`'s; ``trace`` in a record is the trace file's name and stays).
-_NESTED = ("history", "lift", "initial_contacts", "final_contacts", "object_motion")
+_NESTED = ("history", "lift", "initial_contacts", "final_contacts", "object_motion", "attempts")
+#: The columns of a trial's first attempt (``first_attempt_<field>``) and of
+#: :func:`load_attempts` (graspsim/trial/regrasp.py ``Attempt``).
+ATTEMPT_FIELDS = {
+    "outcome": None,
+    "ticks": "Int64",
+    "orientation_initial": "float64",
+    "orientation_final": "float64",
+    "reason": None,
+    "transit_ticks": "Int64",
+    "avoided": None,
+    "sensed_faces": None,
+}
 _AXES = ("x", "y", "z")
 _CONTACT_VECTORS = ("position", "normal", "force")
 
@@ -156,8 +173,22 @@ def _flat(record: dict) -> dict:
         elif key == "object_motion":
             flat.update({f"object_motion_{name}": None for name in OBJECT_MOTION_FIELDS})
             flat.update({f"object_motion_{name}": v for name, v in (value or {}).items()})
-        elif key != "history":
+        elif key not in ("history", "attempts"):
             flat[key] = value
+    flat.update(_attempts(record))
+    return flat
+
+
+def _attempts(record: dict) -> dict:
+    """``attempts_count`` and the first attempt as ``first_attempt_<field>`` columns; a record
+    without regrasps (no ``attempts``) is its own first and only attempt."""
+    attempts = record.get("attempts") or [record]
+    first = attempts[0]
+    flat = {"attempts_count": len(attempts)}
+    for name in ATTEMPT_FIELDS:
+        flat[f"first_attempt_{name}"] = first.get(name)
+    if not record.get("attempts"):
+        flat["first_attempt_transit_ticks"] = 0
     return flat
 
 
@@ -200,6 +231,9 @@ def _schema() -> dict[str, str | None]:
         schema[f"lift_{name}"] = _dtype(hint)
     for name, kind in OBJECT_MOTION_FIELDS.items():
         schema[f"object_motion_{name}"] = _dtype(kind)
+    schema["attempts_count"] = "Int64"
+    for name, dtype in ATTEMPT_FIELDS.items():
+        schema[f"first_attempt_{name}"] = dtype
     for prefix in ("initial_contacts", "final_contacts"):
         schema[f"{prefix}_count"] = "Int64"
         for finger in FINGERS:
@@ -243,9 +277,11 @@ def load(path: PathLike | Iterable[PathLike]) -> pd.DataFrame:
         extra = {"run": str(given), "experiment": experiment, **_config_columns(config)}
         rows.extend({**_flat(record), **extra} for record in _read(records_path))
     frame = pd.json_normalize(rows, sep="_") if rows else pd.DataFrame()
-    for column in [*_schema(), "run", "experiment"]:
-        if column not in frame:
-            frame[column] = None
+    missing = [c for c in [*_schema(), "run", "experiment"] if c not in frame]
+    if missing:
+        # At once: one insert per column would fragment the frame (pandas warns past 100).
+        empty = pd.DataFrame({c: [None] * len(frame) for c in missing}, index=frame.index)
+        frame = pd.concat([frame, empty.astype(object)], axis=1)
     first = [c for c in _column_order() if c in frame]
     config_columns = [c for c in frame.columns if c.startswith("config_")]
     last = ["run", "experiment", *config_columns]
@@ -261,6 +297,8 @@ def _column_order() -> list[str]:
     for f in fields(TrialRecord):
         if f.name in ("initial_contacts", "final_contacts", "lift", "object_motion"):
             order.extend(c for c in schema if c.startswith(f"{f.name}_"))
+        elif f.name == "attempts":
+            order.extend(c for c in schema if c.startswith(("attempts_", "first_attempt_")))
         elif f.name not in ("history", "trace"):
             order.append(f.name)
     return order
@@ -306,6 +344,31 @@ def load_history(path: PathLike | Iterable[PathLike]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True)
 
 
+def load_attempts(path: PathLike | Iterable[PathLike]) -> pd.DataFrame:
+    """Every attempt of every trial in ``path``, long format: ``run``, ``seed``, ``attempt``
+    (from 1) and the :data:`ATTEMPT_FIELDS` (``outcome``, ``ticks``, ``orientation_initial``,
+    ``orientation_final``, ``reason``, ``transit_ticks``, ``avoided``, ``sensed_faces``). A
+    trial run without regrasps has one row, itself. Join it to :func:`load` on ``run`` and
+    ``seed``. Raises ResultsError as :func:`load` does."""
+    rows = []
+    for given in _paths(path):
+        records_path, _ = _source(given)
+        for record in _read(records_path):
+            attempts = record.get("attempts") or [{**record, "transit_ticks": 0}]
+            for number, attempt in enumerate(attempts, start=1):
+                row = {"run": str(given), "seed": record["seed"], "attempt": number}
+                row.update({name: attempt.get(name) for name in ATTEMPT_FIELDS})
+                rows.append(row)
+    columns = ["run", "seed", "attempt", *ATTEMPT_FIELDS]
+    frame = pd.DataFrame(rows, columns=columns)
+    frame["seed"] = frame["seed"].astype("int64")
+    frame["attempt"] = frame["attempt"].astype("int64")
+    for name, dtype in ATTEMPT_FIELDS.items():
+        if dtype:
+            frame[name] = frame[name].astype(dtype)
+    return frame
+
+
 def export(frame: pd.DataFrame, path: Path, fmt: str) -> None:
     """Write ``frame`` as ``fmt`` ("csv" or "parquet") to a temporary file beside ``path``,
     then rename it into place: a failure or a kill leaves no partial file."""
@@ -348,6 +411,12 @@ def build_parser() -> OneLineParser:
         "one row per trial",
     )
     parser.add_argument(
+        "--attempts",
+        action="store_true",
+        help="export every attempt of every trial (run, seed, attempt, outcome, ticks, ...; "
+        "a run with --regrasps) instead of one row per trial",
+    )
+    parser.add_argument(
         "--overwrite", action="store_true", help="replace FILE if it exists (default: refuse)"
     )
     return parser
@@ -370,7 +439,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ImportError:
             parser.error("--parquet needs pyarrow (pip install pyarrow), or use --csv")
     try:
-        frame = load_history(args.runs) if args.history else load(args.runs)
+        if args.history and args.attempts:
+            parser.error("--history and --attempts exclude each other")
+        if args.history:
+            frame = load_history(args.runs)
+        else:
+            frame = load_attempts(args.runs) if args.attempts else load(args.runs)
         export(frame, path, fmt)
     except ResultsError as error:
         parser.error(str(error))
@@ -379,7 +453,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: nothing written", file=sys.stderr)
         return 130
-    what = "ticks" if args.history else "trials"
+    what = "ticks" if args.history else "attempts" if args.attempts else "trials"
     print(f"{len(frame)} {what} from {len(args.runs)} run(s) written to {path}")
     return 0
 

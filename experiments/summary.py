@@ -184,7 +184,67 @@ def summarise(experiment: Experiment, records: list[dict]) -> dict:
             },
             "reasons": dict(sorted(reasons.items())),
         }
+        | ({"regrasp": regrasp_summary(records, config)} if config.regrasps else {})
     )
+
+
+def first_attempt(record: dict) -> dict:
+    """The first attempt of a record (its ``attempts[0]``; the record itself for a trial
+    without regrasps or a failure record)."""
+    attempts = record.get("attempts") or []
+    return attempts[0] if attempts else record
+
+
+def regrasp_summary(records: list[dict], config: TrialConfig) -> dict:
+    """The regrasp block of a run with ``regrasps > 0``: the first attempt's rates against the
+    rates within ``regrasps`` regrasps (the records' own outcome, that of their last attempt),
+    how many attempts the trials took, and the orientation histograms of the first attempt."""
+    target, tolerance = TARGET_ORIENTATION[config.contacts]
+    edges = bin_edges()
+
+    def rates(attempts: list[dict]) -> dict:
+        converged = [a for a in attempts if a["outcome"] == "converged"]
+        near = [
+            a
+            for a in converged
+            if a.get("orientation_final") is not None
+            and abs(a["orientation_final"] - target) <= tolerance
+        ]
+        total = len(attempts)
+        return {
+            "outcomes": dict(sorted(Counter(a["outcome"] for a in attempts).items())),
+            "converged": len(converged),
+            "rate": len(converged) / total if total else None,
+            "near_target": len(near),
+            "near_target_rate": len(near) / total if total else None,
+        }
+
+    firsts = [first_attempt(r) for r in records]
+    counts = Counter(len(r.get("attempts") or [r]) for r in records)
+    transit = sum(
+        str(a.get("reason", "")).startswith("regrasp transit")
+        for r in records
+        for a in r.get("attempts") or []
+    )
+    return {
+        "definition": "first_attempt: each trial's first attempt (the paper's procedure); "
+        f"within: its outcome after at most {config.regrasps} regrasps (the last attempt); "
+        f"near_target: converged within {tolerance} rad of {target:.4g} rad",
+        "regrasps": config.regrasps,
+        "first_attempt": rates(firsts),
+        "within": rates(records),
+        "attempts": {str(n): counts[n] for n in sorted(counts)},
+        "regrasped": sum(n for k, n in counts.items() if k > 1),
+        "transit_stops": transit,
+        "orientation": {
+            "initial": histogram([a.get("orientation_initial") for a in firsts], edges),
+            "first_final": histogram([a.get("orientation_final") for a in firsts], edges),
+            "first_final_converged": histogram(
+                [a.get("orientation_final") for a in firsts if a["outcome"] == "converged"],
+                edges,
+            ),
+        },
+    }
 
 
 def mean_residuals(records: list[dict]) -> dict[str, np.ndarray]:
