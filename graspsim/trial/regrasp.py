@@ -85,7 +85,7 @@ VIA_LIMIT_ROOM = 0.02
 #: Points at which a joint-space line of the way in is checked on the model.
 PATH_CHECKS = 12
 #: The new pre-grasp is entered from this far behind it along its approach (m).
-RETREAT = 0.08
+RETREAT = 0.05
 #: A contact normal within this angle of the major axis lies on an end face.
 END_FACE_ANGLE = np.radians(45.0)
 #: The palm's aim ray hits an end face when its hit lies within this of the model's top or
@@ -108,7 +108,11 @@ REGRASP_DRAWS = 2 * PREGRASP_DRAWS
 #: A previewed pad that comes this close to the object's model meets it (m): the guarded close
 #: stops at the first sensed touch, and a pad passing a few millimetres off the model's surface
 #: would be pressed onto it by the close's last steps.
-PAD_REACH = 0.012
+PAD_REACH = 0.002
+#: How far (m) the planner moves a drawn start in along its approach for the previewed close to
+#: reach the object (the three-contact draws aim the tips 0-5 cm past the surface, and their
+#: pads often pass beside it).
+DEEPER = (0.0, 0.01, 0.02, 0.03)
 #: A regrasp whose close felt nothing places again, up to this many times (prepare() does the
 #: same for the first attempt).
 CLOSING_REPLACEMENTS = 3
@@ -299,6 +303,21 @@ class _Planner:
             for t in np.linspace(0.0, 1.0, PATH_CHECKS + 1)[1:]
         )
 
+    def deepened(self, pre: PreGrasp) -> tuple[PreGrasp | None, np.ndarray]:
+        """``pre``, or ``pre`` moved in along its approach by the first of :data:`DEEPER` after
+        which the previewed close brings a pad of every virtual finger within
+        :data:`PAD_REACH` of the object's model (the guarded close would then feel it), and
+        the preview's normals; (None, normals) when none does."""
+        contacts = self.robot.config.contacts
+        normals = np.full((len(FINGERS), 3), np.nan)
+        for depth in DEEPER:
+            palm = pin.SE3(pre.palm.rotation, pre.palm.translation + depth * pre.approach)
+            normals = self.hand.closing_normals(palm, PAD_REACH)
+            touched = np.isfinite(normals).all(axis=1)
+            if all(touched[list(group)].any() for group in FINGER_GROUPS[contacts]):
+                return dataclasses.replace(pre, palm=palm), normals
+        return None, normals
+
     def faces_met(self, pre: PreGrasp, normals: np.ndarray) -> set[str]:
         """The faces of the object's model the start ``pre`` puts the hand on: the face the
         palm's normal aims at (its ray's hit, an end face within :data:`END_FACE_BAND` of the
@@ -350,29 +369,23 @@ def plan(
             for a in failed_approaches
         ):
             continue
-        normals = planner.hand.closing_normals(pre.palm, PAD_REACH)
-        touched = np.isfinite(normals).all(axis=1)
-        if not all(touched[list(group)].any() for group in FINGER_GROUPS[cfg.contacts]):
+        pre, normals = planner.deepened(pre)
+        if pre is None:
             continue
         faces = planner.faces_met(pre, normals)
         on_avoided = bool(faces & avoid)
         if on_avoided and fallback is not None:
             continue
         back = pin.SE3(pre.palm.rotation, pre.palm.translation - RETREAT * pre.approach)
-        above = pin.SE3(back.rotation, back.translation + LIFT * planner.up)
-        path = []
-        seed = seed_arm
-        for palm in (above, back, pre.palm):
-            room = VIA_LIMIT_ROOM if len(path) < 2 else PREGRASP_LIMIT_ROOM
-            arm = planner.arm_for(palm, seed, room=room)
-            if arm is None:
-                break
-            if not planner.clear_between(seed, arm):
-                break
-            path.append(arm)
-            seed = arm
-        if len(path) < 3:
+        # The pre-grasp's arm as place() solves it, then the retreat pose's from there; the
+        # way from the arm now through both is checked on the model.
+        arm = planner.arm_for(pre.palm, HOME_ARM_QPOS)
+        retreat = None if arm is None else planner.arm_for(back, arm, room=VIA_LIMIT_ROOM)
+        if retreat is None:
             continue
+        if not (planner.clear_between(seed_arm, retreat) and planner.clear_between(retreat, arm)):
+            continue
+        path = [retreat, arm]
         planned = Planned(pre, path, avoided=",".join(sorted(avoid)))
         if not on_avoided:
             return planned
@@ -470,7 +483,7 @@ def transit(
     if planned.pregrasp is None:
         result.failure = planned.reason
         return result
-    names = ("above the retreat", "retreat", "pre-grasp")
+    names = ("retreat", "pre-grasp")
     for arm, what in zip(planned.path, names, strict=True):
         goal = robot.q_target.copy()
         goal[robot.arm_vars] = arm
