@@ -115,6 +115,7 @@ def sample_pregrasp(
     surface_distance: SurfaceDistance | None = None,
     hand: HandModel | None = None,
     line_angle: float | None = None,
+    tilt: tuple[float, float, float, float] = (1.0, 0.12, 0.7, 1.3),
 ) -> PreGrasp | None:
     """Draw a palm pose about the object centred at ``centre``, approached from the robot's side.
 
@@ -123,7 +124,10 @@ def sample_pregrasp(
     vision. Without it the object's bounding cylinder stands in. ``hand`` answers clearance and
     closing-preview queries on the model (two contacts only; without it neither is checked).
     ``line_angle`` is the two-contact start's contact-line angle to the major axis (drawn with
-    :func:`draw_line_angle` when None). Returns None when no aim was found.
+    :func:`draw_line_angle` when None). ``tilt``: three contacts, the palm normal's angle to
+    the major axis is drawn from a normal distribution (mean, sd) clipped to [low, high] (rad;
+    default Fig. 6a's start, about 1 rad; a regrasp may ask for another, graspsim/trial/regrasp.py).
+    Returns None when no aim was found.
     """
     towards_object = np.asarray(centre[:2], dtype=float) - np.asarray(robot_xy, dtype=float)
     azimuth0 = np.arctan2(towards_object[1], towards_object[0])
@@ -131,7 +135,7 @@ def sample_pregrasp(
     if contacts == 2:
         angle = draw_line_angle(rng) if line_angle is None else line_angle
         return _two_contact_pregrasp(rng, obj, centre, azimuth, angle, surface_distance, hand)
-    return _three_contact_pregrasp(rng, obj, centre, azimuth, surface_distance)
+    return _three_contact_pregrasp(rng, obj, centre, azimuth, surface_distance, tilt)
 
 
 def draw_line_angle(rng: np.random.Generator) -> float:
@@ -280,11 +284,13 @@ def _three_contact_pregrasp(
     centre: np.ndarray,
     azimuth: float,
     surface_distance: SurfaceDistance | None,
+    tilt: tuple[float, float, float, float] = (1.0, 0.12, 0.7, 1.3),
 ) -> PreGrasp | None:
     """The tripod's start: the angle between the palm normal and the major axis near 1 rad
     (Fig. 6a), rolled at random, aimed near the axis with the open fingertips reaching up to a
     few centimetres past the aimed surface point."""
-    from_vertical = float(np.clip(rng.normal(1.0, 0.12), 0.7, 1.3))
+    mean, sd, low, high = tilt
+    from_vertical = float(np.clip(rng.normal(mean, sd), low, high))
     elevation = np.pi / 2 - from_vertical
     roll = rng.uniform(-np.pi, np.pi)
     approach = np.array(

@@ -113,6 +113,11 @@ PAD_REACH = 0.002
 #: reach the object (the three-contact draws aim the tips 0-5 cm past the surface, and their
 #: pads often pass beside it).
 DEEPER = (0.0, 0.01, 0.02, 0.03)
+#: Three contacts: the palm normal's angle to the major axis of a start (mean, sd, low, high;
+#: rad, :func:`graspsim.pregrasp.sample_pregrasp`): Fig. 6a's, and the regrasp's after a contact
+#: on the top face.
+FIG_6A_TILT = (1.0, 0.12, 0.7, 1.3)
+STEEP_TILT = (0.45, 0.15, 0.15, 0.7)
 #: A regrasp whose close felt nothing places again, up to this many times (prepare() does the
 #: same for the first attempt).
 CLOSING_REPLACEMENTS = 3
@@ -349,6 +354,9 @@ def plan(
     base_xy = np.asarray(robot.scene.config.base_pos[:2])
     fallback: Planned | None = None
     line_angle = None
+    # Three contacts that touched the top face: the tripod from nearer the axis, its fingers
+    # reaching over the rim onto the side (the top grasp's contacts), instead of Fig. 6a's start.
+    tilt = STEEP_TILT if cfg.contacts == 3 and "top" in avoid else FIG_6A_TILT
     for draw in range(REGRASP_DRAWS):
         if cfg.contacts == 2 and draw % LINE_ANGLE_DRAWS == 0:
             line_angle = draw_line_angle(rng)
@@ -361,6 +369,7 @@ def plan(
             planner.surface_distance,
             planner.hand,
             line_angle,
+            tilt,
         )
         if pre is None:
             continue
