@@ -1,10 +1,10 @@
-"""Benchmark of the collision-avoidance limit and the dual active-set path at a grasp.
+"""Benchmark of the collision-avoidance limit and the QP solve at a grasp.
 
     python benchmarks/bench_avoidance.py [--seed 3] [--object towel_roll] [--number 2000]
 
 Places and closes the hand of one trial (avoidance on), then times, at that state: the broad
 phase (``CollisionAvoidanceLimit.near``), the whole limit (broad phase, exact distance queries,
-row Jacobians), and quadprog's dual active set on the tick's assembled QP. Medians over
+row Jacobians), and the solver (DAQP) on the tick's assembled QP with its rows. Medians over
 ``--number`` calls, microseconds; the machine is shared, so compare figures of one run only.
 """
 
@@ -17,7 +17,6 @@ import time
 import numpy as np
 
 from graspsim.qp import assemble
-from graspsim.qp.solver import dual_active_set
 from graspsim.qp.tasks import DampingTask, JointVelocityTask
 from graspsim.trial import TrialConfig, TrialRobot
 from graspsim.trial.closing import prepare
@@ -56,9 +55,8 @@ def main() -> None:
     # The tick's QP with the closing fingers asked to move on (so that rows can bite).
     tasks = [JointVelocityTask({int(v): 1.0 for v in robot.inner_vars}), DampingTask(1e-4)]
     problem = assemble(configuration, tasks, robot.limits)
-    if len(problem.bound):
-        quadprog = median_us(lambda: dual_active_set(problem), args.number)
-        print(f"  dual active set:     {quadprog:7.1f} µs ({len(problem.bound)} rows)")
+    solve = median_us(lambda: robot.solver.solve_problem(problem), args.number)
+    print(f"  QP solve:            {solve:7.1f} µs ({len(problem.bound)} rows)")
 
 
 if __name__ == "__main__":

@@ -61,9 +61,9 @@ def virtual_contacts(contacts: Contacts, groups: Sequence[Sequence[int]]) -> Con
     w, _ = _membership(groups, contacts.k)
     if w.shape[0] < 2:
         raise ValueError("virtual fingers must form at least 2 contacts")
-    r = np.einsum("gk,...kj->...gj", w, contacts.positions)
-    nsum = np.einsum("gk,...kj->...gj", w, contacts.normals)
-    norm = np.linalg.norm(nsum, axis=-1, keepdims=True)
+    r = w @ contacts.positions
+    nsum = w @ contacts.normals
+    norm = np.sqrt(np.sum(nsum * nsum, axis=-1, keepdims=True))
     if (norm < 1e-9).any():
         raise ValueError("the normals of a virtual finger's members cancel: no combined normal")
     n = nsum / norm

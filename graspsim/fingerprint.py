@@ -18,7 +18,7 @@ from functools import lru_cache
 from importlib import metadata
 
 #: Distributions whose arithmetic a trial's numbers depend on.
-PACKAGES = ("numpy", "scipy", "mujoco", "pin", "quadprog", "osqp", "qpsolvers")
+PACKAGES = ("numpy", "scipy", "mujoco", "pin", "daqp")
 
 
 def _version(name: str) -> str | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -29,6 +30,14 @@ class GraspContacts:
         return float(eps_f(self.virtual)), float(eps_m(self.virtual))
 
 
+@functools.lru_cache(maxsize=64)
+def _layout(members: tuple[tuple[int, ...], ...]) -> tuple[list[int], list[list[int]]]:
+    """The active fingers in group order and their groups as indices into that order."""
+    fingers = [i for group in members for i in group]
+    bounds = np.cumsum([0, *map(len, members)])
+    return fingers, [list(range(lo, hi)) for lo, hi in itertools.pairwise(bounds)]
+
+
 def grasp_contacts(
     positions: np.ndarray,
     normals: np.ndarray,
@@ -40,14 +49,18 @@ def grasp_contacts(
     """Group the active fingers into the virtual fingers of ``contacts``; None if one is empty
     or its members' normals cancel. Positions are divided by ``scale``, so shape operators
     (dn = S dr) are multiplied by it."""
-    members = [[i for i in group if active[i]] for group in FINGER_GROUPS[contacts]]
+    touching = np.asarray(active).tolist()
+    members = [[i for i in group if touching[i]] for group in FINGER_GROUPS[contacts]]
     if any(not group for group in members):
         return None
-    fingers = [i for group in members for i in group]
-    bounds = np.cumsum([0, *map(len, members)])
-    groups = [list(range(lo, hi)) for lo, hi in itertools.pairwise(bounds)]
+    fingers, groups = _layout(tuple(map(tuple, members)))
     operators = None if shape_operators is None else shape_operators[fingers] * scale
-    physical = Contacts(positions[fingers] / scale, normals[fingers], operators)
+    selected = normals[fingers]
+    # The normals renormalised exactly (Contacts' invariant), without its checks, which the
+    # per-tick path cannot afford and these inputs (unit normals from the sensing or the
+    # truth) do not need; a NaN state is the stop check's (check_unstable) to end.
+    unit = selected / np.sqrt(np.sum(selected * selected, axis=1, keepdims=True))
+    physical = Contacts._trusted(positions[fingers] / scale, unit, operators)
     try:
         virtual = virtual_contacts(physical, groups)
     except ValueError:

@@ -79,6 +79,8 @@ def collisions(scene: Scene) -> Collisions:
     if data.ncon:
         geoms = data.contact.geom[: data.ncon]
         g0, g1 = geoms[:, 0], geoms[:, 1]
+        if not scene.stop_pairs[g0, g1].any():  # the usual tick: one lookup
+            return Collisions(False, False)
         link0 = robot_geoms[g0] & ~tip_geoms[g0]
         link1 = robot_geoms[g1] & ~tip_geoms[g1]
         on_object = (link0 & object_mask[g1]) | (link1 & object_mask[g0])

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
 import warnings
 from collections.abc import Iterator
@@ -63,6 +64,18 @@ class Scene:
     environment_geom_mask: np.ndarray
     #: The object's major axis in its body frame (:attr:`ObjectSpec.major_axis`).
     major_axis: np.ndarray = dataclass_field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+
+    @functools.cached_property
+    def stop_pairs(self) -> np.ndarray:
+        """``(ngeom, ngeom)`` symmetric: whether a contact of the two geoms is a stop of the
+        trial (a robot link that is not a pad on the object, any robot geom on the table or the
+        floor); the per-tick stop check looks its contacts up here."""
+        robot, tips = self.robot.robot_geom_mask, self.robot.tip_geom_mask
+        link = robot & ~tips
+        pairs = (link[:, None] & self.object_geom_mask[None, :]) | (
+            robot[:, None] & self.environment_geom_mask[None, :]
+        )
+        return pairs | pairs.T
 
     def hold_object(self, held: bool) -> None:
         """Switch the weld that keeps the object in place (off for the lift test)."""

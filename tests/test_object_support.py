@@ -144,5 +144,5 @@ def test_a_run_records_its_platform(tmp_path):
     assert towel_roll.main(["--trials", "1", "--max-ticks", "5", "--out", str(out), "--quiet"]) == 0
     platform = json.loads((out / "run.json").read_text())["platform"]
     assert platform == json.loads(json.dumps(platform_fingerprint()))
-    assert {"numpy", "scipy", "mujoco", "pin", "quadprog", "osqp"} <= set(platform["packages"])
+    assert {"numpy", "scipy", "mujoco", "pin", "daqp"} <= set(platform["packages"])
     assert platform["simd"] and platform["blas"]

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 
 from graspsim.kinematics import RobotKinematics
 from graspsim.posing import arm_configuration_for_palm, look_at_rotation
-from graspsim.qp import Configuration, Problem, QPSolver, assemble, box_active_set
+from graspsim.qp import Configuration, Problem, QPSolver, assemble
 from graspsim.qp.limits import (
     JointPositionLimit,
     LockedJoints,
@@ -102,23 +102,14 @@ def test_every_solver_path_matches_a_fresh_qpsolvers_solution(scale, rows, path)
     assert taken >= 30, f"path {path} taken {taken}/40 times"
 
 
-def test_problems_the_active_sets_cannot_take_go_to_osqp():
-    """Two ways to the persistent OSQP, each checked against qpsolvers: a box active set that
-    cannot settle (no iterations allowed), and a Hessian that is not positive definite (quadprog
-    and the linear solve refuse it; the minimiser is then not unique, so costs are compared)."""
+def test_a_semi_definite_problem_is_solved_to_the_optimal_cost():
+    """A Hessian with five variables of no curvature (exactly singular): the minimiser is not
+    unique, so the cost and the rows are compared with qpsolvers'."""
     rng = np.random.default_rng(3)
-    capped = QPSolver(N, max_rows=8, box_iterations=0)
-    paths = []
-    for _ in range(10):
-        problem = _random_problem(rng, 5.0, 0)
-        solution = capped.solve_problem(problem)
-        paths.append(solution.path)
-        np.testing.assert_allclose(solution.x, _reference(problem), atol=1e-4)
-    assert set(paths) <= {"unconstrained", "osqp"} and paths.count("osqp") >= 5
     solver = QPSolver(N, max_rows=8)
     for _ in range(10):
         basis = rng.normal(size=(6, N))
-        basis[:, 6:] = 0.0  # five variables with no curvature: semi-definite, exactly singular
+        basis[:, 6:] = 0.0
         problem = Problem(
             basis.T @ basis,
             rng.normal(size=N) * 2.0,
@@ -128,36 +119,33 @@ def test_problems_the_active_sets_cannot_take_go_to_osqp():
             np.full(4, 0.05),
         )
         solution = solver.solve_problem(problem)
-        assert solution.path == "osqp"
+        assert solution.path != "failed"
         reference = _reference(problem)
         cost = [0.5 * x @ problem.hessian @ x + problem.linear @ x for x in (solution.x, reference)]
         assert cost[0] == pytest.approx(cost[1], abs=1e-5)
         assert np.all(problem.matrix @ solution.x <= problem.bound + 1e-5)
 
 
-def test_box_active_set_matches_qpsolvers_on_random_box_qps():
-    rng = np.random.default_rng(5)
-    for _ in range(40):
-        problem = _random_problem(rng, 3.0, 0)
-        unconstrained = np.linalg.solve(problem.hessian, -problem.linear)
-        result = box_active_set(
-            problem.hessian, problem.linear, problem.low, problem.high, unconstrained
-        )
-        assert result is not None
-        np.testing.assert_allclose(result, _reference(problem), atol=1e-4)
+def test_an_infeasible_problem_fails_to_zero_velocity():
+    """Rows no x within the bounds satisfies (x_0 <= -2 with |x_0| <= 1): the solver reports
+    "failed" and commands no motion, which every limit of the layer allows."""
+    matrix = np.zeros((1, N))
+    matrix[0, 0] = 1.0
+    problem = Problem(np.eye(N), np.ones(N), -np.ones(N), np.ones(N), matrix, np.array([-2.0]))
+    solution = QPSolver(N, max_rows=2).solve_problem(problem)
+    assert solution.path == "failed"
+    np.testing.assert_array_equal(solution.x, np.zeros(N))
 
 
-def test_a_box_active_set_that_does_not_settle_falls_through_to_osqp():
-    """An active set allowed no iterations cannot settle; the solver must then ask OSQP."""
-    rng = np.random.default_rng(7)
-    problem = _random_problem(rng, 5.0, 0)
-    unconstrained = np.linalg.solve(problem.hessian, -problem.linear)
-    assert (
-        box_active_set(
-            problem.hessian, problem.linear, problem.low, problem.high, unconstrained, iterations=0
-        )
-        is None
-    )
+def test_the_solution_is_exact_at_an_active_bound():
+    """min ½|x − t|² with t_0 = 2 beyond its bound 1 and every other t_j inside: x = clip(t),
+    by hand; the path says a bound held."""
+    target = np.linspace(-0.5, 0.5, N)
+    target[0] = 2.0
+    problem = Problem(np.eye(N), -target, -np.ones(N), np.ones(N), np.zeros((0, N)), np.zeros(0))
+    solution = QPSolver(N, max_rows=0).solve_problem(problem)
+    assert solution.path == "box"
+    np.testing.assert_allclose(solution.x, np.clip(target, -1.0, 1.0), atol=1e-12)
 
 
 # -- the limits on the robot ---------------------------------------------------------------------

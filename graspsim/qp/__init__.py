@@ -15,6 +15,6 @@ the whole robot against the table.
 """
 
 from graspsim.qp.configuration import Configuration
-from graspsim.qp.solver import Problem, QPSolver, Solution, assemble, box_active_set
+from graspsim.qp.solver import Problem, QPSolver, Solution, assemble
 
-__all__ = ["Configuration", "Problem", "QPSolver", "Solution", "assemble", "box_active_set"]
+__all__ = ["Configuration", "Problem", "QPSolver", "Solution", "assemble"]

@@ -39,12 +39,16 @@ class Configuration:
         self.n = robot.n_actuated
         self.q_target = np.zeros(self.n)
         self._jacobians: dict[int, np.ndarray] = {}
+        self._stacks: dict[tuple[int, ...], np.ndarray] = {}
+        self._origins: dict[int, tuple[float, float, float]] = {}
 
     def update(self, q_target: np.ndarray) -> None:
         """Read the encoders from MuJoCo's state and recompute the kinematics (once per tick)."""
         self.q_target = q_target
         self.kinematics.update(self.data.qpos[self.robot.robot_qpos])
         self._jacobians.clear()
+        self._stacks.clear()
+        self._origins.clear()
 
     def frame_jacobian(self, frame: int) -> np.ndarray:
         """``(6, n)`` world-aligned [linear; angular] Jacobian of ``frame``'s origin with respect
@@ -55,9 +59,37 @@ class Configuration:
             self._jacobians[frame] = jacobian
         return jacobian
 
+    def frame_jacobians(self, frames: list[int]) -> np.ndarray:
+        """``(m, 6, n)`` :meth:`frame_jacobian` of each of ``frames``, stacked once per tick (the
+        contact tasks of a tick share the stack)."""
+        key = tuple(frames)
+        stack = self._stacks.get(key)
+        if stack is None:
+            stack = np.array([self.frame_jacobian(frame) for frame in frames]).reshape(
+                len(frames), 6, self.n
+            )
+            self._stacks[key] = stack
+        return stack
+
+    def linear_jacobians(self, frames: list[int]) -> np.ndarray:
+        """``(m, 3, n)`` linear rows of :meth:`frame_jacobians`."""
+        return self.frame_jacobians(frames)[:, :3]
+
+    def angular_jacobians(self, frames: list[int]) -> np.ndarray:
+        """``(m, 3, n)`` angular rows of :meth:`frame_jacobians`."""
+        return self.frame_jacobians(frames)[:, 3:]
+
     def placement(self, frame: int) -> pin.SE3:
         """World placement of ``frame`` at the encoder reading."""
         return self.kinematics.placement(frame)
+
+    def origin(self, frame: int) -> tuple[float, float, float]:
+        """World position of ``frame``'s origin as three floats, cached for the tick."""
+        origin = self._origins.get(frame)
+        if origin is None:
+            origin = tuple(self.placement(frame).translation.tolist())
+            self._origins[frame] = origin
+        return origin
 
     def point_jacobian(self, frame: int, point: np.ndarray) -> np.ndarray:
         """``(3, n)`` Jacobian of a world point rigidly attached to ``frame``'s body:

@@ -105,7 +105,8 @@ class Tick:
         sensed: the fingertip cells' contacts the tick acted on.
         commanded: ``(3, 3)`` tangential contact velocities the law asked for (world, m/s).
         mode: what the law was doing (its spec's ``mode``), or "no contact".
-        qp_path: the solver path of the tick ("unconstrained", "box" or "osqp").
+        qp_path: what shaped the tick's QP solution ("unconstrained", "box", "active_set" or
+            "failed", :class:`graspsim.qp.solver.Solution`).
         avoidance_rows: collision rows held at their bound.
         ctrl_before: the servo commands at the tick's start.
         setpoint: the command the tick ramped to over its ``substeps`` physics steps

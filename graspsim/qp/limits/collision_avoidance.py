@@ -27,6 +27,8 @@ to the pairs that can be near.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -84,9 +86,11 @@ class CollisionAvoidanceLimit(Limit):
         self._moving_geoms = self._world_geoms[self._moving]
         self._moving_centre = self._aabb_centre[self._moving][:, :, None]
         self._moving_half = self._aabb_half[self._moving][:, :, None]
+        self._moving_offset = bool(np.any(self._moving_centre))
         self._centre: np.ndarray | None = None
         self._half: np.ndarray | None = None
         self._pair_list = [(int(a), int(b)) for a, b in self.pairs]
+        self._frame_list = [int(f) for f in frames]
         self._fromto = np.zeros(6)
         #: The pairs of the last call's rows (for the record's ``reason``).
         self.active_pairs: list[tuple[int, int]] = []
@@ -100,9 +104,9 @@ class CollisionAvoidanceLimit(Limit):
         centre, half = self._centre, self._half
         if len(self._moving):
             rotation = data.geom_xmat[self._moving_geoms].reshape(-1, 3, 3)
-            centre[self._moving] = (
-                data.geom_xpos[self._moving_geoms] + (rotation @ self._moving_centre)[:, :, 0]
-            )
+            centre[self._moving] = data.geom_xpos[self._moving_geoms]
+            if self._moving_offset:  # boxes not centred on their geom's frame (meshes)
+                centre[self._moving] += (rotation @ self._moving_centre)[:, :, 0]
             half[self._moving] = (np.abs(rotation) @ self._moving_half)[:, :, 0]
         position = data.geom_xpos[self._robot_geoms]
         outside = np.abs(position[:, None, :] - centre[None, :, :]) - half[None, :, :]
@@ -136,30 +140,42 @@ class CollisionAvoidanceLimit(Limit):
         for k in near.tolist():
             a, b = self._pair_list[k]
             distance = mujoco.mj_geomDistance(model, data, a, b, detection, fromto_buffer)
-            if distance < self.detection_distance:
-                found.append((distance, a, b, fromto_buffer.copy()))
+            if distance < detection:
+                found.append((distance, a, b, fromto_buffer.tolist()))
         if not found:
             return None
         found.sort(key=lambda item: item[0])
         for distance, a, b, fromto in found[: self.max_rows]:
-            normal = _normal(data, distance, fromto, a, b)
-            jacobian = configuration.point_jacobian(int(self.frames[a]), fromto[:3])
-            rows.append(normal @ jacobian)
+            nx, ny, nz = _normal(data, distance, fromto, a, b)
+            frame = self._frame_list[a]
+            # nᵀ J_p for the witness point p = o + r of frame o's body: v_p = v_o + ω × r, so
+            # nᵀ v_p = [n; r × n]ᵀ [v_o; ω], one product with the frame's 6 × n Jacobian (the
+            # 3-vector arithmetic in floats: numpy's per-call cost exceeds the maths here).
+            ox, oy, oz = configuration.origin(frame)
+            rx, ry, rz = fromto[0] - ox, fromto[1] - oy, fromto[2] - oz
+            coefficients = (nx, ny, nz, ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx)
+            rows.append(np.array(coefficients) @ configuration.frame_jacobian(frame))
             gap = max(distance - self.minimum_distance, 0.0)
             bounds.append(self.gain * gap / configuration.dt)
             self.active_pairs.append((a, b))
         return Inequalities(np.array(rows), np.array(bounds))
 
 
-def _normal(data: mujoco.MjData, distance: float, fromto: np.ndarray, a: int, b: int) -> np.ndarray:
-    """Unit normal from geom ``a`` towards geom ``b``: the witness segment divided by the signed
-    distance (the segment points from b into a when they overlap); the centres' direction when
-    the segment is degenerate (touching)."""
-    segment = fromto[3:] - fromto[:3]
+def _normal(
+    data: mujoco.MjData, distance: float, fromto: list[float], a: int, b: int
+) -> tuple[float, float, float]:
+    """Unit normal from geom ``a`` towards geom ``b``: the witness segment ``fromto`` (6 floats)
+    divided by the signed distance (the segment points from b into a when they overlap); the
+    centres' direction when the segment is degenerate (touching)."""
     if abs(distance) > 1e-6:
-        return segment / distance
-    direction = data.geom_xpos[b] - data.geom_xpos[a]
-    return direction / max(float(np.linalg.norm(direction)), 1e-12)
+        return (
+            (fromto[3] - fromto[0]) / distance,
+            (fromto[4] - fromto[1]) / distance,
+            (fromto[5] - fromto[2]) / distance,
+        )
+    x, y, z = (data.geom_xpos[b] - data.geom_xpos[a]).tolist()
+    length = max(math.sqrt(x * x + y * y + z * z), 1e-12)
+    return x / length, y / length, z / length
 
 
 def avoidance_for_scene(

@@ -1,6 +1,6 @@
 """Tasks of the hybrid layer: each contributes a quadratic term to the tick's QP."""
 
-from graspsim.qp.tasks.base import Objective, Task
+from graspsim.qp.tasks.base import Objective, Residual, Task
 from graspsim.qp.tasks.contact_tracking import ContactTrackingTask
 from graspsim.qp.tasks.damping import DampingTask
 from graspsim.qp.tasks.joint_velocity import JointVelocityTask
@@ -17,6 +17,7 @@ __all__ = [
     "Objective",
     "PadRollingTask",
     "PostureTask",
+    "Residual",
     "Task",
     "admittance_speed",
 ]

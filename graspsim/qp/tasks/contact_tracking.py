@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspsim.qp.configuration import Configuration
-from graspsim.qp.tasks.base import Objective, Task
+from graspsim.qp.tasks.base import Residual, Task
 
 
 class ContactTrackingTask(Task):
@@ -40,16 +40,14 @@ class ContactTrackingTask(Task):
         self.pad_radius = pad_radius
         self.weight = weight
 
-    def objective(self, configuration: Configuration) -> Objective:
+    def residual(self, configuration: Configuration) -> Residual:
+        """Rows ``P_i J_i`` (three per contact, of rank two) and targets ``P_i (1 + R κ_i) v_i``,
+        with ``P_i J = J − n_i (n_iᵀ J)``."""
+        jacobians = configuration.linear_jacobians(self.frames)  # (m, 3, n)
+        normals = self.normals
+        along = np.einsum("mk,mkn->mn", normals, jacobians)
+        projected = jacobians - normals[:, :, None] * along[:, None, :]
+        velocities = (1.0 + self.pad_radius * self.curvature)[:, None] * self.velocities
+        target = velocities - normals * np.sum(normals * velocities, axis=1, keepdims=True)
         n = configuration.n
-        hessian, linear = np.zeros((n, n)), np.zeros(n)
-        scale = 1.0 + self.pad_radius * self.curvature
-        for i, frame in enumerate(self.frames):
-            rows = configuration.frame_jacobian(frame)[:3]
-            normal = self.normals[i]
-            projector = np.eye(3) - np.outer(normal, normal)
-            projected = projector @ rows
-            target = projector @ (scale[i] * self.velocities[i])
-            hessian += projected.T @ projected
-            linear -= projected.T @ target
-        return Objective(self.weight * hessian, self.weight * linear)
+        return Residual(projected.reshape(-1, n), target.reshape(-1), self.weight)

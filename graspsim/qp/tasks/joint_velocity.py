@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspsim.qp.configuration import Configuration
-from graspsim.qp.tasks.base import Objective, Task
+from graspsim.qp.tasks.base import Residual, Task
 
 
 class JointVelocityTask(Task):
@@ -15,10 +15,9 @@ class JointVelocityTask(Task):
         self.targets = targets
         self.weight = weight
 
-    def objective(self, configuration: Configuration) -> Objective:
+    def residual(self, configuration: Configuration) -> Residual:
+        """Rows: the unit rows of the commanded variables; targets their speeds."""
         n = configuration.n
-        hessian, linear = np.zeros((n, n)), np.zeros(n)
-        for variable, speed in self.targets.items():
-            hessian[variable, variable] += self.weight
-            linear[variable] -= self.weight * speed
-        return Objective(hessian, linear)
+        rows = np.zeros((len(self.targets), n))
+        rows[np.arange(len(self.targets)), list(self.targets)] = 1.0
+        return Residual(rows, np.fromiter(self.targets.values(), float), self.weight)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspsim.qp.configuration import Configuration
-from graspsim.qp.tasks.base import Objective, Task
+from graspsim.qp.tasks.base import Residual, Task
 
 
 def admittance_speed(force: np.ndarray, setpoint: float, gain: float, cap: float) -> np.ndarray:
@@ -36,11 +36,8 @@ class NormalAdmittanceTask(Task):
         self.speeds = speeds
         self.weight = weight
 
-    def objective(self, configuration: Configuration) -> Objective:
-        n = configuration.n
-        hessian, linear = np.zeros((n, n)), np.zeros(n)
-        for i, frame in enumerate(self.frames):
-            row = self.normals[i] @ configuration.frame_jacobian(frame)[:3]
-            hessian += np.outer(row, row)
-            linear -= row * self.speeds[i]
-        return Objective(self.weight * hessian, self.weight * linear)
+    def residual(self, configuration: Configuration) -> Residual:
+        """Rows ``n_iᵀ J_i``, targets ``v_n,i``."""
+        jacobians = configuration.linear_jacobians(self.frames)  # (m, 3, n)
+        rows = np.einsum("mk,mkn->mn", self.normals, jacobians)
+        return Residual(rows, np.asarray(self.speeds, dtype=float), self.weight)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from graspsim.qp.configuration import Configuration
-from graspsim.qp.tasks.base import Objective, Task
+from graspsim.qp.tasks.base import Residual, Task
 
 #: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
 #: turned 30° towards the tip's end (+z), away from the distal link.
@@ -58,11 +58,10 @@ class PadRollingTask(Task):
                 rates[i] = (self.gain * stray / sine) * np.array([ax, ay, az])
         return rates
 
-    def objective(self, configuration: Configuration) -> Objective:
+    def residual(self, configuration: Configuration) -> Residual:
+        """Rows ``J_ω,i`` (the tips' angular Jacobians), targets ``ω_i``."""
+        jacobians = configuration.angular_jacobians(self.frames)  # (m, 3, n)
         n = configuration.n
-        hessian, linear = np.zeros((n, n)), np.zeros(n)
-        for frame, rate in zip(self.frames, self.rates(configuration), strict=True):
-            rows = configuration.frame_jacobian(frame)[3:]
-            hessian += rows.T @ rows
-            linear -= rows.T @ rate
-        return Objective(self.weight * hessian, self.weight * linear)
+        return Residual(
+            jacobians.reshape(-1, n), self.rates(configuration).reshape(-1), self.weight
+        )

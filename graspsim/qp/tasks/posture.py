@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspsim.qp.configuration import Configuration
-from graspsim.qp.tasks.base import Objective, Task
+from graspsim.qp.tasks.base import Residual, Task
 
 
 class PostureTask(Task):
@@ -20,11 +20,12 @@ class PostureTask(Task):
         self.nominal = nominal
         self.gain = gain
         self.weight = weight
+        self._rows: np.ndarray | None = None
 
-    def objective(self, configuration: Configuration) -> Objective:
+    def residual(self, configuration: Configuration) -> Residual:
+        """Rows: the unit rows of the variables ``a``; targets ``k (q_nom − q_a)``."""
         n = configuration.n
-        hessian, linear = np.zeros((n, n)), np.zeros(n)
+        if self._rows is None or self._rows.shape[1] != n:
+            self._rows = np.eye(n)[self.variables]
         error = self.nominal - configuration.q_target[self.variables]
-        hessian[self.variables, self.variables] = self.weight
-        linear[self.variables] = -self.weight * self.gain * error
-        return Objective(hessian, linear)
+        return Residual(self._rows, self.gain * error, self.weight)
