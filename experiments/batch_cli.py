@@ -118,6 +118,14 @@ def report(summary: dict, out: Path, timing: dict | None = None) -> str:
             f"(epsilon median {_fmt(fc['epsilon']['median'], '.3g')}), "
             f"lift held {lift['held']}/{lift['converged']}"
         )
+    regrasp = summary.get("regrasp")
+    if regrasp:
+        first, within = regrasp["first_attempt"], regrasp["within"]
+        lines.append(
+            f"regrasp: converged {first['converged']} on the first attempt, {within['converged']}"
+            f" within {regrasp['regrasps']} regrasps ({first['near_target']} / "
+            f"{within['near_target']} near the target); {regrasp['regrasped']} trials regrasped"
+        )
     edges = summary["orientation"]["bin_edges"]
     lines.append(f"orientation bins {edges[0]:.2f}..{edges[-1]:.2f} rad, {len(edges) - 1} bins:")
     below = summary["orientation"]["initial_below"]

@@ -310,6 +310,14 @@ def _report(record) -> str:
         f"eps_f {record.eps_f_final:.3g}, eps_m {record.eps_m_final:.3g} (ground truth); "
         f"wall {record.wall_s:.2f} s",
     ]
+    for number, attempt in enumerate(record.attempts, start=1):
+        start, end = attempt["orientation_initial"], attempt["orientation_final"]
+        lines.append(
+            f"attempt {number}: {attempt['outcome']} after {attempt['ticks']} ticks, "
+            f"orientation {start:.3f} -> {end:.3f} rad"
+            + (f", after {attempt['transit_ticks']} ticks of regrasp" if number > 1 else "")
+            + (f"; avoided {attempt['avoided']}" if attempt.get("avoided") else "")
+        )
     if record.lift is not None:
         lift = record.lift
         epsilon = "n/a" if record.epsilon is None else f"{record.epsilon:.3g}"
