@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers import Contacts, eps_f, eps_m, virtual_contacts
+from controllers import Contacts, virtual_contacts
 
 #: Virtual fingers: for 2 contacts F1 and F2 act together against F3 (paper, Experiment 1).
 FINGER_GROUPS = {2: ((0, 1), (2,)), 3: ((0,), (1,), (2,))}
@@ -26,8 +26,22 @@ class GraspContacts:
     fingers: list[int]
 
     def residuals(self) -> tuple[float, float]:
-        """ε_f, ε_m of the virtual contacts (eqs. 1-2), moments about their centroid."""
-        return float(eps_f(self.virtual)), float(eps_m(self.virtual))
+        """ε_f, ε_m of the virtual contacts (eqs. 1-2), moments about their centroid: the
+        residuals of :func:`controllers.eps_f` and :func:`controllers.eps_m`, in floats (two
+        or three contacts: numpy's per-call cost exceeds the arithmetic; a test checks that
+        they agree)."""
+        positions = self.virtual.positions.tolist()
+        normals = self.virtual.normals.tolist()
+        k = len(positions)
+        cx = sum(p[0] for p in positions) / k
+        cy = sum(p[1] for p in positions) / k
+        cz = sum(p[2] for p in positions) / k
+        fx = fy = fz = mx = my = mz = 0.0
+        for (px, py, pz), (nx, ny, nz) in zip(positions, normals, strict=True):
+            fx, fy, fz = fx + nx, fy + ny, fz + nz
+            rx, ry, rz = px - cx, py - cy, pz - cz
+            mx, my, mz = mx + ry * nz - rz * ny, my + rz * nx - rx * nz, mz + rx * ny - ry * nx
+        return 0.5 * (fx * fx + fy * fy + fz * fz), 0.5 * (mx * mx + my * my + mz * mz)
 
 
 @functools.lru_cache(maxsize=64)

@@ -51,11 +51,11 @@ def true_contacts(scene: Scene) -> TrueContacts:
         forward = object_mask[geoms[:, 0]] & tip_mask[geoms[:, 1]]
         backward = object_mask[geoms[:, 1]] & tip_mask[geoms[:, 0]]
         local = np.zeros(6)
-        for c in np.flatnonzero(forward | backward):
+        finger_of = scene.robot.finger_of_geom
+        for c in np.flatnonzero(forward | backward).tolist():
             sign = 1.0 if forward[c] else -1.0
-            tip = geoms[c, 1] if forward[c] else geoms[c, 0]
-            finger = int(np.flatnonzero(tip_geoms == tip)[0])
-            mujoco.mj_contactForce(model, data, int(c), local)
+            finger = int(finger_of[geoms[c, 1] if forward[c] else geoms[c, 0]])
+            mujoco.mj_contactForce(model, data, c, local)
             frame = data.contact.frame[c].reshape(3, 3)
             # The solver's force acts on geom[1] along +normal; the tip is geom[1] if sign = +1.
             forces[finger] += sign * (frame.T @ local[:3])

@@ -52,6 +52,7 @@ class RobotIndex:
         tip_geoms: ids of the fingertip pad geoms.
         robot_geoms: ids of every geom on the robot.
         robot_geom_mask, tip_geom_mask: ``(ngeom,)`` booleans of the same sets, for contact scans.
+        finger_of_geom: ``(ngeom,)`` the finger (FINGERS order) whose pad a geom is, else -1.
         palm_base_body: body id of the palm.
         actuated_joints: ``(nu,)`` index, into the robot's 15 joints, of each actuator's joint.
         coupling: ``(15, nu)`` map from actuated to all robot joint velocities (the MJCF's
@@ -74,6 +75,7 @@ class RobotIndex:
     robot_geoms: np.ndarray
     robot_geom_mask: np.ndarray
     tip_geom_mask: np.ndarray
+    finger_of_geom: np.ndarray
     palm_base_body: int
     actuated_joints: np.ndarray
     coupling: np.ndarray
@@ -102,6 +104,8 @@ class RobotIndex:
         robot_mask[robot_geoms] = True
         tip_mask = np.zeros(model.ngeom, dtype=bool)
         tip_mask[tip_geoms] = True
+        finger_of_geom = np.full(model.ngeom, -1)
+        finger_of_geom[tip_geoms] = np.arange(len(FINGERS))
         return cls(
             arm_qpos=arm_qpos,
             arm_dof=arm_dof,
@@ -119,6 +123,7 @@ class RobotIndex:
             robot_geoms=robot_geoms,
             robot_geom_mask=robot_mask,
             tip_geom_mask=tip_mask,
+            finger_of_geom=finger_of_geom,
             palm_base_body=model.body("bhand_palm").id,
             **_actuation(model, np.concatenate([arm_qpos, hand_qpos])),
         )

@@ -76,12 +76,27 @@ def test_two_contact_grouping_makes_one_virtual_finger_of_f1_and_f2():
     np.testing.assert_allclose(grasp.physical.positions, np.array([p1, p2, p3]) / 0.1)
     assert grasp.virtual.positions.shape == (2, 3)
     assert grasp.residuals() == pytest.approx((0.0, 0.0), abs=1e-12)
-    assert grasp.residuals() == (float(eps_f(grasp.virtual)), float(eps_m(grasp.virtual)))
+    assert grasp.residuals() == pytest.approx(
+        (float(eps_f(grasp.virtual)), float(eps_m(grasp.virtual))), abs=1e-15
+    )
     # F2 off the object: F1 alone is the virtual finger.
     alone = grasp_contacts(np.array([p1, p2, p3]), np.array([n1, n2, n3]), [1, 0, 1], 2, 0.1)
     assert alone.fingers == [0, 2] and alone.groups == [[0], [1]]
     # F3 off the object: no grasp.
     assert grasp_contacts(np.array([p1, p2, p3]), np.array([n1, n2, n3]), [1, 1, 0], 2, 0.1) is None
+
+
+def test_residuals_of_three_contacts_by_hand():
+    """r = (0,0,0), (1,0,0), (0,2,0) with n = z, y, x: f = (1,1,1), ε_f = 3/2; about the centroid
+    c = (1/3, 2/3, 0) the moments are (−2/3, 1/3, 0), (0, 0, 2/3), (0, 0, −4/3), so m =
+    (−2/3, 1/3, −2/3), |m| = 1 and ε_m = 1/2; the float path agrees with controllers' eqs. 1-2."""
+    positions = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    grasp = grasp_contacts(positions, normals, [1, 1, 1], 3, 1.0)
+    assert grasp.residuals() == pytest.approx((1.5, 0.5), abs=1e-15)
+    assert grasp.residuals() == pytest.approx(
+        (float(eps_f(grasp.virtual)), float(eps_m(grasp.virtual))), abs=1e-15
+    )
 
 
 def test_three_contact_grouping_and_shape_operators_in_grasp_units():
