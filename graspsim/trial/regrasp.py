@@ -82,6 +82,9 @@ BACK_OFF_LIMIT_ROOM = 0.0
 LIFT = 0.06
 #: The way in's arm poses before the pre-grasp keep this far from the joint limits (rad).
 VIA_LIMIT_ROOM = 0.02
+#: On the way to the retreat pose the open hand keeps this far from the object and the table on
+#: the model (m): the real hand lags its targets and its spread and fingers are still moving.
+TRANSIT_CLEARANCE = 0.008
 #: Points at which a joint-space line of the way in is checked on the model.
 PATH_CHECKS = 12
 #: The new pre-grasp is entered from this far behind it along its approach (m).
@@ -300,13 +303,31 @@ class _Planner:
         )
         return not pads.any()
 
-    def clear_between(self, start: np.ndarray, end: np.ndarray) -> bool:
-        """Whether the straight joint-space line from arm ``start`` to ``end`` (the way
-        :func:`move` goes) is clear on the model, checked at :data:`PATH_CHECKS` points."""
-        return all(
-            self.clear_at(start + t * (end - start))
-            for t in np.linspace(0.0, 1.0, PATH_CHECKS + 1)[1:]
+    def hand_clearance_at(self, arm: np.ndarray) -> float:
+        """The open hand's clearance (m) from the object and the table with the arm at ``arm``
+        (its palm pose through the planner's copy of the robot's model)."""
+        robot, kin = self.robot, self.kin
+        q = np.zeros(kin.model.nq)
+        q[ARM_SLICE] = arm
+        q[HAND_SLICE] = (
+            robot.robot.coupling[HAND_SLICE, robot.spread_var]
+            * PRESHAPE_SPREAD[robot.config.contacts]
         )
+        kin.update(q)
+        return self.hand.clearance(kin.placement(kin.frame_id(PALM_SITE)))
+
+    def clear_between(self, start: np.ndarray, end: np.ndarray, margin: float = 0.0) -> bool:
+        """Whether the straight joint-space line from arm ``start`` to ``end`` (the way
+        :func:`move` goes) is clear on the model, checked at :data:`PATH_CHECKS` points: no
+        contact of the robot, and the open hand at least ``margin`` (m) from the object and
+        the table."""
+        for t in np.linspace(0.0, 1.0, PATH_CHECKS + 1)[1:]:
+            arm = start + t * (end - start)
+            if not self.clear_at(arm):
+                return False
+            if margin > 0 and self.hand_clearance_at(arm) < margin:
+                return False
+        return True
 
     def deepened(self, pre: PreGrasp) -> tuple[PreGrasp | None, np.ndarray]:
         """``pre``, or ``pre`` moved in along its approach by the first of :data:`DEEPER` after
@@ -392,7 +413,10 @@ def plan(
         retreat = None if arm is None else planner.arm_for(back, arm, room=VIA_LIMIT_ROOM)
         if retreat is None:
             continue
-        if not (planner.clear_between(seed_arm, retreat) and planner.clear_between(retreat, arm)):
+        if not (
+            planner.clear_between(seed_arm, retreat, TRANSIT_CLEARANCE)
+            and planner.clear_between(retreat, arm)
+        ):
             continue
         path = [retreat, arm]
         planned = Planned(pre, path, avoided=",".join(sorted(avoid)))
@@ -503,11 +527,13 @@ def transit(
         if stop is not None:
             result.stop = Stop(stop.outcome, f"to the {what} pose: {stop.reason}")
             return result
-        if not arrived:
+        if not arrived and what != "pre-grasp":
             result.failure = f"regrasp: the arm did not reach the {what} pose"
             return result
-    # 4. As place(): hold there with the hand open, settle, tare; a fresh contact memory.
-    robot.hold(planned.path[-1], planned.pregrasp.spread)
+    # 4. As place(): hold there with the hand open, settle, tare; a fresh contact memory. The
+    # collision avoidance may have held the arm short of the pre-grasp (a link nearer the
+    # object than its minimum distance there): the start is then where it stopped.
+    robot.hold(robot.q_target[robot.arm_vars].copy(), planned.pregrasp.spread)
     robot.settle(TARE_SETTLE_S)
     robot.sensor.tare(robot.data)
     _fresh_memory(robot)
