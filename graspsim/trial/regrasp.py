@@ -150,8 +150,9 @@ class Attempt:
 
 @dataclass
 class Planned:
-    """A regrasp's plan: the pre-grasp, the arm poses of the way in (above the retreat pose,
-    the retreat pose :data:`RETREAT` behind the pre-grasp along its approach, the pre-grasp),
+    """A regrasp's plan: the pre-grasp, the arm poses of the way in (the retreat pose
+    :data:`RETREAT` behind the pre-grasp along its approach, that pose raised :data:`LIFT` first
+    when the straight way there is not clear, the pre-grasp),
     what it avoided; or why there is none (``pregrasp`` None)."""
 
     pregrasp: PreGrasp | None
@@ -378,6 +379,9 @@ def plan(
     # Three contacts that touched the top face: the tripod from nearer the axis, its fingers
     # reaching over the rim onto the side (the top grasp's contacts), instead of Fig. 6a's start.
     tilt = STEEP_TILT if cfg.contacts == 3 and "top" in avoid else FIG_6A_TILT
+    # The way to the retreat pose keeps TRANSIT_CLEARANCE, or what the hand has now if less
+    # (the back-off may have been cut short), less 2 mm.
+    margin = min(TRANSIT_CLEARANCE, max(planner.hand_clearance_at(seed_arm) - 0.002, 0.0))
     for draw in range(REGRASP_DRAWS):
         if cfg.contacts == 2 and draw % LINE_ANGLE_DRAWS == 0:
             line_angle = draw_line_angle(rng)
@@ -413,12 +417,19 @@ def plan(
         retreat = None if arm is None else planner.arm_for(back, arm, room=VIA_LIMIT_ROOM)
         if retreat is None:
             continue
-        if not (
-            planner.clear_between(seed_arm, retreat, TRANSIT_CLEARANCE)
-            and planner.clear_between(retreat, arm)
-        ):
+        if not planner.clear_between(retreat, arm):
             continue
         path = [retreat, arm]
+        if not planner.clear_between(seed_arm, retreat, margin):
+            # Not straight there: by way of the retreat pose raised LIFT (off the object's top).
+            above = pin.SE3(back.rotation, back.translation + LIFT * planner.up)
+            over = planner.arm_for(above, retreat, room=VIA_LIMIT_ROOM)
+            if over is None or not (
+                planner.clear_between(seed_arm, over, margin)
+                and planner.clear_between(over, retreat, margin)
+            ):
+                continue
+            path = [over, retreat, arm]
         planned = Planned(pre, path, avoided=",".join(sorted(avoid)))
         if not on_avoided:
             return planned
@@ -516,7 +527,7 @@ def transit(
     if planned.pregrasp is None:
         result.failure = planned.reason
         return result
-    names = ("retreat", "pre-grasp")
+    names = ("above the retreat", "retreat", "pre-grasp")[-len(planned.path) :]
     for arm, what in zip(planned.path, names, strict=True):
         goal = robot.q_target.copy()
         goal[robot.arm_vars] = arm
