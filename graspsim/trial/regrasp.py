@@ -14,20 +14,29 @@ the object's model as from vision drive the robot):
    paper's Experiment 2 failure: one pad on the top face, the law driving the other two towards
    the far end) marks that face to be avoided.
 2. **Opening and backing off** through the hybrid layer (the QP with every limit, avoidance
-   included, :func:`move`): the inner joints open to their lower limit with the arm held, then
-   the palm backs off :data:`BACK_OFF` along its current normal (an IK target from the encoders),
-   then the arm goes to a retreat pose :data:`RETREAT` behind the new pre-grasp along its approach,
-   and then in along that approach to the pre-grasp. Every tick runs the trial's stop check; the
-   object is moved by nothing but the robot (held by its weld as in every trial by default).
+   included, :func:`move`): the inner joints open to their lower limit while the palm backs off
+   :data:`BACK_OFF` along its current normal (an IK target from the encoders, on the planner's
+   copy of the robot's model), then the hand rises :data:`LIFT`. Every tick runs the trial's
+   stop check; the object is moved by nothing but the robot (held by its weld as in every trial
+   by default).
 3. **The new pre-grasp** (:func:`plan`): the trial's own pre-grasp sampler
    (:func:`graspsim.pregrasp.sample_pregrasp`, the next draws of the trial's placement stream),
-   with the object's model at its vision pose on a private ``MjData`` (rays, the open hand's
-   clearance and the closing preview of :class:`graspsim.posing.OpenHandModel`, the whole arm's
-   collision check at the IK solution). A draw is kept if, besides place()'s checks, the
-   previewed close brings a pad of every virtual finger onto the object, none of them on an
-   avoided face, and its approach differs by at least :data:`MIN_APPROACH_CHANGE` from every
-   failed attempt's. When no draw within :data:`graspsim.trial.placement.PREGRASP_DRAWS` passes
-   the face rule, the regrasp keeps the first draw that passes the others (the record says so).
+   with the object's model at its vision pose on a private ``MjData`` (rays, the closing preview
+   of the pads, :meth:`graspsim.posing.OpenHandModel.closing_normals`, the open hand's clearance,
+   the whole robot's collision check). A draw is kept if its approach differs by at least
+   :data:`MIN_APPROACH_CHANGE` from every failed attempt's; moved in along its approach by one
+   of :data:`DEEPER`, the previewed close brings a pad of every virtual finger within
+   :data:`PAD_REACH` of the model, none of them (nor the palm's aim) on an avoided face; its arm
+   and the retreat pose :data:`RETREAT` behind it are reachable; and the joint-space way from
+   the arm now to the retreat pose (by way of that pose raised :data:`LIFT` if need be) and in to
+   the pre-grasp is clear on the model. A tripod that touched the top face draws its palm
+   normal nearer the axis (:data:`STEEP_TILT`). When no draw within :data:`REGRASP_DRAWS`
+   passes the face rule, the regrasp keeps the first that passes the others (the record says
+   so).
+4. **Going there**: the arm through the planned poses, the spread to the preshape; then, as
+   place(), hold, settle and tare, and the guarded close (:func:`graspsim.trial.closing.close`;
+   a close that felt nothing places again, up to :data:`CLOSING_REPLACEMENTS` times), and
+   synthesis.
 
 The record keeps every attempt (:class:`Attempt`); the top-level fields are the last attempt's.
 """
@@ -77,8 +86,8 @@ BACK_OFF = 0.10
 #: The back-off's arm pose keeps this far from the joint limits (rad; the failed attempt may
 #: have ended at one, ``joint_limit``).
 BACK_OFF_LIMIT_ROOM = 0.0
-#: After backing off the hand rises this far, and it comes down this far above the new
-#: retreat pose (m): the way between two starts keeps off the table.
+#: After backing off the hand rises this far (m), away from the table; the way to a new start
+#: goes by its retreat pose raised this far when the straight way is not clear.
 LIFT = 0.06
 #: The way in's arm poses before the pre-grasp keep this far from the joint limits (rad).
 VIA_LIMIT_ROOM = 0.02
@@ -96,11 +105,10 @@ END_FACE_ANGLE = np.radians(45.0)
 END_FACE_BAND = 0.005
 #: A new approach differs from every failed one by at least this (rad).
 MIN_APPROACH_CHANGE = 0.1
-#: Joint-space moves: gain (1/s), speed cap (rad/s), arrival tolerance (rad) and time caps (s).
+#: Joint-space moves: gain (1/s), speed cap (rad/s), arrival tolerance (rad), time cap (s).
 MOVE_GAIN = 4.0
 MOVE_SPEED = 0.5
 MOVE_TOLERANCE = 3e-3
-OPEN_S = 2.0
 MOVE_S = 12.0
 #: The closing preview's inner angles (rad): the guarded close's whole range (0.6 rad/s for
 #: ``max_closing_s`` = 4 s reaches the inner joints' upper limit, 2.44 rad).
