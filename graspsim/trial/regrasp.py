@@ -93,7 +93,7 @@ LIFT = 0.06
 VIA_LIMIT_ROOM = 0.02
 #: On the way to the retreat pose the open hand keeps this far from the object and the table on
 #: the model (m): the real hand lags its targets and its spread and fingers are still moving.
-TRANSIT_CLEARANCE = 0.008
+TRANSIT_CLEARANCE = 0.003
 #: Points at which a joint-space line of the way in is checked on the model.
 PATH_CHECKS = 12
 #: The new pre-grasp is entered from this far behind it along its approach (m).
@@ -388,8 +388,8 @@ def plan(
     # reaching over the rim onto the side (the top grasp's contacts), instead of Fig. 6a's start.
     tilt = STEEP_TILT if cfg.contacts == 3 and "top" in avoid else FIG_6A_TILT
     # The way to the retreat pose keeps TRANSIT_CLEARANCE, or what the hand has now if less
-    # (the back-off may have been cut short), less 2 mm.
-    margin = min(TRANSIT_CLEARANCE, max(planner.hand_clearance_at(seed_arm) - 0.002, 0.0))
+    # (the back-off may have been cut short), less 2 mm,
+    start_margin = min(TRANSIT_CLEARANCE, max(planner.hand_clearance_at(seed_arm) - 0.002, 0.0))
     for draw in range(REGRASP_DRAWS):
         if cfg.contacts == 2 and draw % LINE_ANGLE_DRAWS == 0:
             line_angle = draw_line_angle(rng)
@@ -428,6 +428,8 @@ def plan(
         if not planner.clear_between(retreat, arm):
             continue
         path = [retreat, arm]
+        # Nor more than the hand will have at the retreat pose, less 2 mm.
+        margin = min(start_margin, max(planner.hand_clearance_at(retreat) - 0.002, 0.0))
         if not planner.clear_between(seed_arm, retreat, margin):
             # Not straight there: by way of the retreat pose raised LIFT (off the object's top).
             above = pin.SE3(back.rotation, back.translation + LIFT * planner.up)
