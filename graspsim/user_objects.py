@@ -381,7 +381,10 @@ def mesh_object_xml(path: Path, options: ObjectOptions) -> Path:
     decomposition cached by the file's content hash, see the module's docstring)."""
     if not path.is_file():
         raise ObjectError(f"no such object file: {path}")
-    digest = _digest(path, float(options.scale))
+    try:
+        digest = _digest(path, float(options.scale))
+    except OSError as error:
+        raise ObjectError(f"cannot read the mesh {path}: {error.strerror or error}") from None
     folder = cache_dir() / "objects" / digest
     variant = hashlib.sha256(json.dumps(asdict(options), sort_keys=True).encode()).hexdigest()
     xml = folder / f"object_{variant[:12]}" / f"{MESH_BODY}.xml"
