@@ -90,7 +90,7 @@ def orientation_plot(summary: dict) -> Figure:
         axis.bar(centres, converged, widths, color="tab:blue", label="converged")
         axis.bar(centres, others, widths, bottom=converged, color="tab:orange", label="stopped")
         axis.set_title(f"{label}: {_trials(int(np.sum(final)))}, {int(converged.sum())} converged")
-        axis.legend(loc="upper left", frameon=False)
+        axis.legend(loc="upper center" if regrasp else "upper left", frameon=False)
     for axis in axes:
         axis.set_xlim(edges[0], edges[-1])
         axis.set_xlabel("orientation (rad)")
