@@ -256,7 +256,11 @@ class _Planner:
         mujoco.mj_resetData(scene.model, self.data)
         mujoco.mj_forward(scene.model, self.data)
         self.scene = dataclasses.replace(scene, data=self.data)
-        self.hand = OpenHandModel(scene, PRESHAPE_SPREAD[robot.config.contacts], PREVIEW)
+        spread = PRESHAPE_SPREAD[robot.config.contacts]
+        # The sampler's queries on the hand are place()'s (its closing preview included); the
+        # pads' preview of the regrasp runs over the close's whole range.
+        self.hand = OpenHandModel(scene, spread)
+        self.pads = OpenHandModel(scene, spread, PREVIEW)
         self.axis = self.data.xmat[scene.object_body].reshape(3, 3)[:, 2].copy()
         self.up = np.array([0.0, 0.0, 1.0])
         obj = object_spec(robot.config.object)
@@ -347,7 +351,7 @@ class _Planner:
         normals = np.full((len(FINGERS), 3), np.nan)
         for depth in DEEPER:
             palm = pin.SE3(pre.palm.rotation, pre.palm.translation + depth * pre.approach)
-            normals = self.hand.closing_normals(palm, PAD_REACH)
+            normals = self.pads.closing_normals(palm, PAD_REACH)
             touched = np.isfinite(normals).all(axis=1)
             if all(touched[list(group)].any() for group in FINGER_GROUPS[contacts]):
                 return dataclasses.replace(pre, palm=palm), normals
