@@ -31,8 +31,6 @@ from graspsim.model_files import is_variant, object_spec
 from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
 from graspsim.scene import physics_timestep
 from graspsim.user_objects import (
-    DEFAULT_DENSITY,
-    DEFAULT_FRICTION,
     ObjectOptions,
     is_object_path,
     object_key,
@@ -186,12 +184,13 @@ class TrialConfig:
     # (kg; None: density times the mesh's volume), density (kg/m³), sliding μ, the factor from
     # its file's units to metres, its rest on the table ("stable" or "as_given") and its major
     # axis ("inertia", or "x", "y", "z" of the file). For built-in objects they stay at defaults.
-    object_mass: float | None = None
-    object_density: float = DEFAULT_DENSITY
-    object_friction: float = DEFAULT_FRICTION
-    object_file_scale: float = 1.0
-    object_rest: str = "stable"
-    object_axis: str = "inertia"
+    # (Their defaults are ObjectOptions', the one owner.)
+    object_mass: float | None = ObjectOptions.mass
+    object_density: float = ObjectOptions.density
+    object_friction: float = ObjectOptions.friction
+    object_file_scale: float = ObjectOptions.scale
+    object_rest: str = ObjectOptions.rest
+    object_axis: str = ObjectOptions.axis
 
     def __post_init__(self) -> None:
         self._check_object()

@@ -59,7 +59,6 @@ from graspsim.kinematics import RobotKinematics
 from graspsim.model_files import object_spec
 from graspsim.posing import PALM_SITE, OpenHandModel, arm_configuration_for_palm
 from graspsim.pregrasp import PRESHAPE_SPREAD, PreGrasp, draw_line_angle, sample_pregrasp
-from graspsim.qp.tasks import JointVelocityTask
 from graspsim.robot_index import ARM_SLICE, FINGERS, HAND_SLICE
 from graspsim.scene import HOME_ARM_QPOS
 from graspsim.trial.closing import close
@@ -215,19 +214,11 @@ def move(robot: TrialRobot, goal: np.ndarray, seconds: float) -> tuple[Stop | No
     locked = {robot.spread_var} if robot.config.contacts == 2 else set()
     ticks = 0
     for ticks in range(1, round(seconds / robot.dt) + 1):
-        robot.configuration.update(robot.q_target)
         # One factor for every joint: the targets move along the straight joint-space line.
         wanted = MOVE_GAIN * (goal - robot.q_target)
         wanted[list(locked)] = 0.0
         wanted *= min(1.0, MOVE_SPEED / max(float(np.abs(wanted).max()), 1e-12))
-        targets = {int(j): float(wanted[j]) for j in range(len(goal)) if j not in locked}
-        solution = robot.solver.solve(
-            robot.configuration, [JointVelocityTask(targets), robot.damping], robot.limits
-        )
-        robot.q_target += solution.x * robot.dt
-        robot.joint_limit.clip(robot.q_target)
-        robot.q_velocity = solution.x
-        robot.qp_path, robot.avoidance_rows = solution.path, solution.active_rows
+        robot.drive({int(j): float(wanted[j]) for j in range(len(goal)) if j not in locked})
         robot.step()
         stop = check_stop(robot.scene)
         if stop is not None:
@@ -239,6 +230,18 @@ def move(robot: TrialRobot, goal: np.ndarray, seconds: float) -> tuple[Stop | No
             robot.q_velocity = np.zeros_like(robot.q_velocity)
             return None, ticks, True
     return None, ticks, False
+
+
+def _leg(robot: TrialRobot, goal: np.ndarray, result: Transit, what: str) -> bool | None:
+    """One leg of the transit (:func:`move` for :data:`MOVE_S`), its ticks added to
+    ``result``; None after a stop (recorded in ``result`` as "``what``: reason"), else whether
+    the targets arrived."""
+    stop, ticks, arrived = move(robot, goal, MOVE_S)
+    result.ticks += ticks
+    if stop is not None:
+        result.stop = Stop(stop.outcome, f"{what}: {stop.reason}")
+        return None
+    return arrived
 
 
 # -- planning on the object's model -------------------------------------------------------------
@@ -515,10 +518,7 @@ def transit(
     goal = robot.q_target.copy()
     goal[robot.arm_vars] = arm
     goal[robot.inner_vars] = robot.joint_limit.lower[robot.inner_vars]
-    stop, ticks, _ = move(robot, goal, MOVE_S)
-    result.ticks += ticks
-    if stop is not None:
-        result.stop = Stop(stop.outcome, f"backing off: {stop.reason}")
+    if _leg(robot, goal, result, "backing off") is None:
         return result
     # 2. Up, away from the table, before the hand turns to the new start.
     palm = _palm_backed_off(robot, planner.kin, 0.0)
@@ -530,10 +530,7 @@ def transit(
     if arm is not None:
         goal = robot.q_target.copy()
         goal[robot.arm_vars] = arm
-        stop, ticks, _ = move(robot, goal, MOVE_S)
-        result.ticks += ticks
-        if stop is not None:
-            result.stop = Stop(stop.outcome, f"lifting: {stop.reason}")
+        if _leg(robot, goal, result, "lifting") is None:
             return result
     # 3. Plan from what was sensed, then the retreat pose and in along the approach.
     planned = plan(robot, planner, rng, avoid, failed_approaches, robot.q_target[robot.arm_vars])
@@ -547,10 +544,8 @@ def transit(
         goal[robot.arm_vars] = arm
         goal[robot.spread_var] = planned.pregrasp.spread
         goal[robot.inner_vars] = robot.joint_limit.lower[robot.inner_vars]
-        stop, ticks, arrived = move(robot, goal, MOVE_S)
-        result.ticks += ticks
-        if stop is not None:
-            result.stop = Stop(stop.outcome, f"to the {what} pose: {stop.reason}")
+        arrived = _leg(robot, goal, result, f"to the {what} pose")
+        if arrived is None:
             return result
         if not arrived and what != "pre-grasp":
             result.failure = f"regrasp: the arm did not reach the {what} pose"

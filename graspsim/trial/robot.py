@@ -235,6 +235,12 @@ class TrialRobot:
         }
         self._solve([JointVelocityTask(targets), self.posture, self.damping])
 
+    def drive(self, targets: dict[int, float]) -> None:
+        """One tick of joint velocity ``targets`` (variable: rad/s) through the QP with every
+        limit (the regrasp's transit moves, graspsim/trial/regrasp.py)."""
+        self.configuration.update(self.q_target)
+        self._solve([JointVelocityTask(targets), self.damping])
+
     def close_by_joint(self, closing: np.ndarray) -> None:
         """One tick of the paper's closing: the closing fingers' inner targets step on at the
         closing speed, nothing else moves (no QP, no avoidance)."""
