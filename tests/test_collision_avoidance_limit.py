@@ -4,6 +4,8 @@ the exact distance query puts within the detection distance, the rows are the ne
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -13,6 +15,7 @@ from graspsim.kinematics import RobotKinematics
 from graspsim.posing import arm_configuration_for_palm, look_at_rotation
 from graspsim.qp import Configuration
 from graspsim.qp.limits import avoidance_for_scene
+from graspsim.qp.limits.collision_avoidance import CollisionAvoidanceLimit
 from graspsim.robot_index import ARM_JOINTS, FINGERS
 from graspsim.scene import SceneConfig, build_scene
 
@@ -151,3 +154,51 @@ def test_boundary_parameters_are_accepted(close_to_the_roll):
     assert limit.pairs.dtype.kind == "i" and limit.pairs.shape[1] == 2
     robot_side = set(limit.pairs[:, 0].tolist())
     assert robot_side <= set(scene.robot.robot_geoms.tolist())
+
+
+# A box of half sizes (0.10, 0.02, 0.05) turned 45° about z: its corners (±0.10, ±0.02) go to
+# x = (0.10 ∓ 0.02)/√2, so its world box reaches x = 0.12/√2 (at y = 0.08/√2), wider than the
+# (0.10 − 0.02)/√2 a box turned without |R| would give. A probe sphere of radius 0.01 centred
+# 0.02 beyond that corner along x is 0.01 from the box (the corner is its nearest point: x lies
+# between the normals of the two faces meeting there), within the detection distance (0.02).
+ROTATED_BOX_XML = """
+<mujoco>
+  <worldbody>
+    <geom name="table" type="box" size="0.1 0.02 0.05" pos="0.5 0 0" euler="0 0 45"/>
+    <body name="object">
+      <freejoint/>
+      <geom name="piece" type="box" size="0.1 0.02 0.05"/>
+    </body>
+    <body name="probe_object" mocap="true" pos="{x} {y} 0">
+      <geom name="probe_object" type="sphere" size="0.01" contype="0" conaffinity="0"/>
+    </body>
+    <body name="probe_table" mocap="true" pos="{table_x} {y} 0">
+      <geom name="probe_table" type="sphere" size="0.01" contype="0" conaffinity="0"/>
+    </body>
+    <body name="probe_far" mocap="true" pos="0.25 -0.25 0">
+      <geom name="probe_far" type="sphere" size="0.01" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_the_broad_phase_keeps_a_pair_near_the_corner_of_a_box_turned_45_degrees():
+    corner_x, corner_y = 0.12 / math.sqrt(2), 0.08 / math.sqrt(2)
+    xml = ROTATED_BOX_XML.format(x=corner_x + 0.02, y=corner_y, table_x=0.5 + corner_x + 0.02)
+    model = mujoco.MjModel.from_xml_string(xml)  # MJCF's angles in degrees
+    data = mujoco.MjData(model)
+    geom = {name: model.geom(name).id for name in ("table", "piece")}
+    probes = [model.geom(f"probe_{name}").id for name in ("object", "table", "far")]
+    pairs = np.array([(p, w) for p in probes for w in geom.values()])
+    limit = CollisionAvoidanceLimit(model, pairs, np.full(model.ngeom, -1))
+    # The object (a free body) is turned after the limit is made: its box follows its pose.
+    half_turn = math.pi / 8
+    data.qpos[3:7] = [math.cos(half_turn), 0.0, 0.0, math.sin(half_turn)]
+    mujoco.mj_kinematics(model, data)
+    fromto = np.zeros(6)
+    for probe, world in [(probes[0], geom["piece"]), (probes[1], geom["table"])]:
+        distance = mujoco.mj_geomDistance(model, data, probe, world, 1.0, fromto)
+        assert distance == pytest.approx(0.01, abs=1e-6)  # the hand computation above
+    near = {tuple(int(g) for g in limit.pairs[k]) for k in limit.near(data)}
+    assert near == {(probes[0], geom["piece"]), (probes[1], geom["table"])}

@@ -111,8 +111,12 @@ def _uninterrupted(tmp_path: Path, monkeypatch, experiment: Experiment, **fake) 
 # A batch in its own process: seeds 0 and 1 finish at once, the others hang in their workers
 # (each writes its pid first), so a kill always finds two busy workers.
 ORPHAN_SCRIPT = """
-import os, sys, time
+import os, signal, sys, time
 from pathlib import Path
+# The signal the test sends takes its default action, however the suite was started: an
+# ignored disposition is inherited (nohup ignores SIGHUP), and SIGKILL cannot be changed.
+if {sig} != signal.SIGKILL:
+    signal.signal({sig}, signal.SIG_DFL)
 sys.path.insert(0, {tests!r})
 from experiments import records
 from experiments.batch import run_batch
@@ -138,7 +142,9 @@ run_batch(Experiment("t", TrialConfig(), trials=6), Path({out!r}), workers=2, qu
 def test_workers_exit_when_the_batch_process_is_killed(tmp_path, monkeypatch, sig):
     out, pids = tmp_path / "out", tmp_path / "pids"
     pids.mkdir()
-    script = ORPHAN_SCRIPT.format(tests=str(REPO / "tests"), pids=str(pids), out=str(out))
+    script = ORPHAN_SCRIPT.format(
+        sig=int(sig), tests=str(REPO / "tests"), pids=str(pids), out=str(out)
+    )
     parent = subprocess.Popen(
         [sys.executable, "-c", textwrap.dedent(script)], cwd=REPO, start_new_session=True
     )
