@@ -20,8 +20,8 @@ the paper's small inward force, and realise the law's tangential displacements. 
   ``friction`` μ is given.
 
 The setpoint of a tick is the one the hybrid layer regulated to on that tick (the trace's
-``force_setpoint``: the grip's support budget may lower it, graspsim/trial/support_budget.py),
-else ``setpoint``.
+``force_setpoint``: the force schedule lowers it while the grasp is unbalanced,
+graspsim/trial/force_schedule.py), else ``setpoint``.
 """
 
 from __future__ import annotations

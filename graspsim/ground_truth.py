@@ -103,8 +103,10 @@ def object_axis(scene: Scene) -> np.ndarray:
     return rotation @ axis
 
 
-#: Tilt (rad) past which the object counts as tipped over.
+#: Tilt (rad) past which the object counts as tipped over, and the translation (m) past which
+#: it counts as pushed away: either during synthesis is the ``tipped`` outcome.
 TIPPED_TILT = np.radians(20.0)
+MOVED_DISTANCE = 0.02
 
 
 #: The fields of :meth:`ObjectMotion.to_json` and their types (the results' columns
@@ -114,6 +116,7 @@ OBJECT_MOTION_FIELDS = {
     "tilt_rad": float,
     "yaw_rad": float,
     "max_tilt_rad": float,
+    "max_translation_m": float,
     "tipped": bool,
     "net_horizontal_force_median_n": float,
     "net_horizontal_force_max_n": float,
@@ -123,11 +126,12 @@ OBJECT_MOTION_FIELDS = {
 class ObjectMotion:
     """How the object moved from a start (the control start): for the record only.
 
-    :meth:`update` once per tick keeps the largest tilt and the largest net force the fingertips
-    apply to the object (horizontal part, the part its support resists by friction and its
-    footprint); :meth:`to_json` gives the translation (m), tilt (rad, the angle between the
-    object's major axis now and at the start), yaw (rad, about the start's major axis), the
-    largest tilt, ``tipped`` (largest tilt > 20°) and the net-force figures (N).
+    :meth:`update` once per tick keeps the largest tilt and translation, and the net force the
+    fingertips apply to the object (horizontal part, the part its support resists by friction
+    and its footprint); :meth:`to_json` gives the translation (m), tilt (rad, the angle between
+    the object's major axis now and at the start), yaw (rad, about the start's major axis), the
+    largest tilt and translation, ``tipped`` (largest tilt > 20° or largest translation > 2 cm:
+    :meth:`over`) and the net-force figures (N).
     """
 
     def __init__(self, scene: Scene) -> None:
@@ -136,16 +140,25 @@ class ObjectMotion:
         self.position0 = data.xpos[body].copy()
         self.rotation0 = data.xmat[body].reshape(3, 3).copy()
         self.max_tilt = 0.0
+        self.max_translation = 0.0
         self.net_forces: list[float] = []
 
     def _tilt(self) -> float:
         axis = self.scene.data.xmat[self.scene.object_body].reshape(3, 3)[:, 2]
         return float(np.arccos(np.clip(axis @ self.rotation0[:, 2], -1.0, 1.0)))
 
+    def _translation(self) -> float:
+        return float(np.linalg.norm(self.scene.data.xpos[self.scene.object_body] - self.position0))
+
     def update(self, truth: TrueContacts) -> None:
         self.max_tilt = max(self.max_tilt, self._tilt())
+        self.max_translation = max(self.max_translation, self._translation())
         net = -truth.forces.sum(axis=0)  # the fingertips' force on the object
         self.net_forces.append(float(np.hypot(net[0], net[1])))
+
+    def over(self) -> bool:
+        """Whether the object has tipped past 20° or moved more than 2 cm so far."""
+        return self.max_tilt > TIPPED_TILT or self.max_translation > MOVED_DISTANCE
 
     def to_json(self) -> dict:
         data, body = self.scene.data, self.scene.object_body
@@ -153,11 +166,12 @@ class ObjectMotion:
         relative = self.rotation0.T @ rotation
         forces = np.asarray(self.net_forces) if self.net_forces else np.zeros(1)
         return {
-            "translation_m": float(np.linalg.norm(data.xpos[body] - self.position0)),
+            "translation_m": self._translation(),
             "tilt_rad": self._tilt(),
             "yaw_rad": float(np.arctan2(relative[1, 0], relative[0, 0])),
             "max_tilt_rad": self.max_tilt,
-            "tipped": bool(self.max_tilt > TIPPED_TILT),
+            "max_translation_m": self.max_translation,
+            "tipped": self.over(),
             "net_horizontal_force_median_n": float(np.median(forces)),
             "net_horizontal_force_max_n": float(forces.max()),
         }

@@ -1,7 +1,7 @@
-"""The free-standing object's figures and the grip's support budget, on hand-computed cases:
-the tipping moment the sensed forces exert, the budget's scaling of the setpoint, the object's
-motion in the record, the friction-cone and per-tick-setpoint figures of contact quality, and
-the platform fingerprint a run writes."""
+"""The free-standing object's figures and the force loop's state, on hand-computed cases: the
+tipping moment the sensed forces exert, the balance-scheduled setpoint, the force integral, the
+tipped outcome, the object's motion in the record, the friction-cone and per-tick-setpoint
+figures of contact quality, and the platform fingerprint a run writes."""
 
 from __future__ import annotations
 
@@ -17,7 +17,14 @@ from graspsim.contact_sensing import SensedContacts
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.ground_truth import ObjectMotion, TrueContacts
 from graspsim.scene import SceneConfig, build_scene
-from graspsim.trial.support_budget import FALL, RISE, SupportBudget, tipping_moment
+from graspsim.trial.force_schedule import (
+    INTEGRAL_LIMIT,
+    RISE,
+    ForceIntegral,
+    ForceSchedule,
+    tipping_moment,
+)
+from graspsim.trial.outcome import Outcome, check_tipped
 
 
 def _sensed(positions, forces, active) -> SensedContacts:
@@ -54,26 +61,87 @@ def test_the_tipping_moment_is_that_of_the_horizontal_forces_about_the_base():
     assert tipping_moment(opposed, BASE) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_the_budget_halves_the_setpoint_over_budget_and_grows_it_back_slowly():
-    budget = SupportBudget(1.0, 0.25, 0.03, BASE)
-    assert budget.effective == 0.25  # it starts light
-    light = _sensed(
-        [[0.5, 0, 0.2], [0, 0, 0], [0, 0, 0]], [[-0.05, 0, 0], [0, 0, 0], [0, 0, 0]], [1, 0, 0]
+def _eps(norm: float) -> float:
+    """ε = ½|r|² of a residual of size ``norm``."""
+    return 0.5 * norm * norm
+
+
+def test_the_schedule_presses_lightly_until_the_grasp_balances():
+    # N* = 1 N, floor 0.2 N, band 0.3 .. 0.1 of max(|f|, |m|).
+    schedule = ForceSchedule(1.0, 0.2, 0.3, 0.1)
+    assert schedule.effective == 0.2  # it starts light
+    # Unbalanced: |f| = 0.5 > 0.3 keeps the floor, whatever |m|.
+    assert schedule.update(_eps(0.5), _eps(0.0)) == pytest.approx(0.2)
+    # |f| small but |m| = 0.4: the moment alone keeps it light (a lever on the rim).
+    assert schedule.update(_eps(0.01), _eps(0.4)) == pytest.approx(0.2)
+    # Balance 0.2, half way down the band: the target is 0.2 + 0.8 * 0.5 = 0.6 N, reached at
+    # most by RISE a tick: 0.2 * 1.05, then 0.2 * 1.05², ...
+    assert schedule.target(0.2) == pytest.approx(0.6)
+    assert schedule.update(_eps(0.2), _eps(0.05)) == pytest.approx(0.2 * RISE)
+    assert schedule.update(_eps(0.05), _eps(0.2)) == pytest.approx(0.2 * RISE**2)
+    for _ in range(100):
+        schedule.update(_eps(0.2), _eps(0.0))
+    assert schedule.effective == pytest.approx(0.6)
+    # Balanced (below 0.1): up to N*, then a grasp that comes apart drops to the floor at once.
+    for _ in range(100):
+        schedule.update(_eps(0.05), _eps(0.05))
+    assert schedule.effective == pytest.approx(1.0)
+    assert schedule.update(_eps(0.9), _eps(0.0)) == pytest.approx(0.2)
+    # A tick without a grasp (NaN residuals) counts as unbalanced.
+    assert schedule.update(math.nan, math.nan) == pytest.approx(0.2)
+    assert schedule.balance == math.inf
+    # Off (the floor at N*): every tick at N*.
+    assert ForceSchedule(1.0, 1.0, 0.3, 0.1).update(_eps(0.9), _eps(0.9)) == 1.0
+
+
+def test_the_force_integral_accumulates_the_sensed_error_within_its_limit():
+    # T_i = 0.5 s, dt = 0.02 s: +0.3 N of error a tick adds 0.3 * 0.02 / 0.5 = 0.012 N to the
+    # integral term; an inactive finger restarts from 0; the term is held within ±0.5 N.
+    integral = ForceIntegral(3, 0.5, 0.02)
+    error = np.array([0.3, -0.1, 0.3])
+    active = np.array([True, True, False])
+    assert integral.update(error, active) == pytest.approx([0.012, -0.004, 0.0])
+    assert integral.update(error, active) == pytest.approx([0.024, -0.008, 0.0])
+    for _ in range(1000):
+        term = integral.update(error, active)
+    assert term == pytest.approx([INTEGRAL_LIMIT, -INTEGRAL_LIMIT, 0.0])
+    assert integral.update(error, np.array([False, True, True])) == pytest.approx(
+        [0.0, -INTEGRAL_LIMIT, 0.012]
     )
-    # 0.01 N·m, a third of the budget: the setpoint grows by RISE a tick, up to N*.
-    assert budget.update(light) == pytest.approx(0.25 * RISE)
-    assert budget.update(light) == pytest.approx(0.25 * RISE**2)
-    for _ in range(200):
-        budget.update(light)
-    assert budget.effective == 1.0
-    # 0.4 N at 0.2 m: 0.08 N·m, 2.67 times the budget: scaled by 0.03 / 0.08 = 0.375, which a
-    # tick's fall (at most a halving) allows.
-    heavy = _sensed(
-        [[0.5, 0, 0.2], [0, 0, 0], [0, 0, 0]], [[-0.4, 0, 0], [0, 0, 0], [0, 0, 0]], [1, 0, 0]
-    )
-    assert budget.update(heavy) == pytest.approx(max(0.375, FALL))
-    assert budget.update(heavy) == pytest.approx(0.25)  # never below the floor
-    assert SupportBudget(1.0, 0.25, 0.0, BASE).update(heavy) == 1.0  # off
+    assert ForceIntegral(3, 0.0, 0.02).update(error, active) == pytest.approx([0, 0, 0])
+
+
+def test_a_pushed_object_is_a_tipped_trial():
+    scene = build_scene(SceneConfig(object="towel_roll"))
+    scene.reset()
+    scene.hold_object(False)
+    motion = ObjectMotion(scene)
+    data, model = scene.data, scene.model
+    adr = model.jnt_qposadr[model.body_jntadr[scene.object_body]]
+    none, no_force = np.zeros((3, 3)), np.zeros((3, 3))
+    truth = TrueContacts(none, none, no_force, np.zeros(3, bool))
+    # Pushed 15 mm along x: not yet; 25 mm: tipped (moved more than 2 cm), however upright.
+    data.qpos[adr] += 0.015
+    mujoco.mj_kinematics(model, data)
+    motion.update(truth)
+    assert check_tipped(motion) is None
+    data.qpos[adr] += 0.010
+    mujoco.mj_kinematics(model, data)
+    motion.update(truth)
+    stop = check_tipped(motion)
+    assert stop is not None and stop.outcome == Outcome.TIPPED
+    assert "moved 25 mm" in stop.reason and motion.to_json()["tipped"]
+    # Pushed back to its start and tilted 25° in place: tipped by the tilt.
+    scene.reset()
+    scene.hold_object(False)
+    motion = ObjectMotion(scene)
+    quat = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(quat, [0, 1, 0], np.radians(25.0))
+    data.qpos[adr + 3 : adr + 7] = quat
+    mujoco.mj_kinematics(model, data)
+    motion.update(truth)
+    stop = check_tipped(motion)
+    assert stop is not None and "tilted 25°" in stop.reason
 
 
 def test_object_motion_reports_translation_tilt_yaw_and_tipping():

@@ -12,10 +12,16 @@ import pytest
 from graspsim.contact_sensing import SensedContacts
 from graspsim.kinematics import RobotKinematics
 from graspsim.posing import arm_configuration_for_palm, look_at_rotation
-from graspsim.qp import Configuration
+from graspsim.qp import Configuration, QPSolver
 from graspsim.qp.limits import JointPositionLimit
 from graspsim.qp.limits.joint_position_limit import LIMIT_GAIN, LIMIT_MARGIN, PUSH_GAIN, ZONE
-from graspsim.qp.tasks import ContactTrackingTask, PadRollingTask, PostureTask
+from graspsim.qp.tasks import (
+    ArmNormalTask,
+    ContactTrackingTask,
+    DampingTask,
+    PadRollingTask,
+    PostureTask,
+)
 from graspsim.qp.tasks.normal_admittance import NormalAdmittanceTask, admittance_speed
 from graspsim.qp.tasks.pad_rolling import PAD_FRONT
 from graspsim.robot_index import ARM_JOINTS
@@ -245,8 +251,9 @@ def test_the_trial_robot_realises_the_pad_centre_velocity_one_plus_r_kappa():
     realised motion of F3's tip site in MuJoCo over ticks 10-40 (0.6 s, after the servos'
     step transient: 1.58 at tick 4): measured 1.296, so within 0.05 of 1.3; a dropped factor
     gives 1.0, a sign error 0.7, both 6 tolerances or more away. Normal drift: measured 1 % of
-    v, bound 5 %."""
-    robot = TrialRobot(TrialConfig(object="towel_roll", noise=False), np.random.default_rng(0))
+    v, bound 5 %. (The force schedule off: the setpoint is the sensed 1 N from the start.)"""
+    config = TrialConfig(object="towel_roll", noise=False, min_force_setpoint=1.0)
+    robot = TrialRobot(config, np.random.default_rng(0))
     palm = pin.SE3(look_at_rotation(np.array([0.0, 0.0, -1.0])), np.array([0.45, -0.3, 0.45]))
     arm, error = arm_configuration_for_palm(robot.kin, palm)
     assert error < 1e-4
@@ -293,3 +300,42 @@ def test_the_trial_robot_realises_the_pad_centre_velocity_one_plus_r_kappa():
     realised = (positions[40] - positions[10]) / (30 * robot.dt)
     assert realised @ direction / CONTACT_SPEED == pytest.approx(1 + 0.012 * 25.0, abs=0.05)
     assert abs(realised @ normal) < 0.05 * CONTACT_SPEED
+
+
+def test_arm_normal_rows_are_the_arms_share_of_the_normal_speed(configuration):
+    frame = configuration.kinematics.frame_id("f3_tip_site")
+    normal = np.array([0.0, 0.6, 0.8])
+    arm = configuration.robot.actuated(*ARM_JOINTS)
+    residual = ArmNormalTask([frame], normal[None], arm, weight=10.0).residual(configuration)
+    full = normal @ configuration.frame_jacobian(frame)[:3]
+    expected = np.zeros_like(full)
+    expected[arm] = full[arm]  # the hand's columns zeroed
+    np.testing.assert_allclose(residual.jacobian, expected[None], atol=1e-15)
+    np.testing.assert_allclose(residual.target, [0.0])
+    assert residual.weight == 10.0
+
+
+def test_with_the_arm_normal_task_the_finger_alone_makes_the_normal_speed(configuration):
+    """F3 asked to move 4 mm/s along a normal its flexion can reach: with the admittance alone
+    the least-squares split moves the arm too; with the arm's normal share penalised the arm's
+    part is (nearly) zero and the finger's joint does it."""
+    frame = configuration.kinematics.frame_id("f3_tip_site")
+    jacobian = configuration.frame_jacobian(frame)[:3]
+    inner = int(configuration.robot.actuated("f3_inner")[0])
+    normal = jacobian[:, inner] / np.linalg.norm(jacobian[:, inner])  # along the flexion
+    arm = configuration.robot.actuated(*ARM_JOINTS)
+    speed = np.array([0.004])
+    admittance = NormalAdmittanceTask([frame], normal[None], speed, weight=1000.0)
+    solver = QPSolver(configuration.n, max_rows=0)
+
+    def arm_share(tasks) -> tuple[float, float]:
+        x = solver.solve(configuration, [*tasks, DampingTask()], []).x
+        arm_part = float(normal @ jacobian[:, arm] @ x[arm])
+        return arm_part, float(normal @ jacobian @ x)
+
+    free_arm, total = arm_share([admittance])
+    assert total == pytest.approx(0.004, rel=1e-4)
+    assert abs(free_arm) > 0.5 * 0.004  # the arm's joints carry most of it (more of them)
+    held_arm, total = arm_share([admittance, ArmNormalTask([frame], normal[None], arm, 10.0)])
+    assert total == pytest.approx(0.004, rel=1e-3)
+    assert abs(held_arm) < 0.01 * 0.004

@@ -38,6 +38,8 @@ from graspsim.user_objects import (
 
 #: Sources of the shape operators for a law that needs curvature (``TrialConfig.curvature``).
 CURVATURE_SOURCES = ("oracle", "estimated")
+#: Where the servo setpoints lead by the velocity (``TrialConfig.servo_lead``).
+SERVO_LEADS = ("all", "arm", "none")
 #: Slowest control rate accepted (Hz).
 MIN_CONTROL_HZ = 1.0
 
@@ -121,15 +123,29 @@ class TrialConfig:
     control_hz: float = 50.0
     max_ticks: int = 3000
     force_setpoint: float = 1.0
-    #: The grip's budget (graspsim/trial/support_budget.py): the tipping moment (N·m) the sensed
-    #: contact forces may exert about the object's base while the grasp is out of equilibrium
-    #: (0: off, every contact at ``force_setpoint``), and the lowest setpoint it may scale to (N).
-    support_moment_budget: float = 0.0
-    min_force_setpoint: float = 0.25
-    #: Regulate the grasp's total pressing force in the balanced pattern (the lift's grip,
-    #: :func:`graspsim.trial.robot.grip_speeds`) during synthesis too, instead of each contact to
-    #: its own setpoint: a free object pushed between the fingers is then not chased by both.
-    balanced_grip: bool = False
+    #: The force loop (docs/design.md, "The force loop"; graspsim/trial/force_schedule.py): the
+    #: setpoint scheduled on the grasp's balance ``max(|f|, |m|)`` of the sensed residuals,
+    #: ``min_force_setpoint`` (N) while it is above ``balance_high``, rising linearly to
+    #: ``force_setpoint`` as it falls to ``balance_low`` (``min_force_setpoint >=
+    #: force_setpoint``: every contact at ``force_setpoint`` throughout, the paper's).
+    min_force_setpoint: float = 0.2
+    balance_high: float = 0.3
+    balance_low: float = 0.1
+    #: The normal admittance's integral time ``T_i`` (s): ``v_n = k_a (e + ∫e dt / T_i)``, a
+    #: PI force loop (graspsim/trial/force_schedule.py ForceIntegral); 0: proportional only.
+    force_integral_time: float = 0.0
+    #: The normal admittance's weight relative to contact tracking (weight 1): force first.
+    admittance_weight: float = 1000.0
+    #: The weight of the arm's share of the contacts' normal speeds (``ArmNormalTask``): the
+    #: fingers regulate the force, the arm carries the hand tangentially (0: off).
+    arm_normal_weight: float = 10.0
+    #: The servo setpoints' velocity lead ``q_target + ℓ q̇`` (TrialRobot.step), on "all" joints,
+    #: on the "arm" only (the fingers, which regulate the normal force, get none) or "none".
+    servo_lead: str = "none"
+    #: Two contacts: the placement keeps a pre-grasp only if every previewed pad meets the object
+    #: at an inner angle of at least this (rad), so that each finger can open to regulate its
+    #: contact (graspsim/pregrasp.py); 0: any.
+    opening_room: float = 0.0
     admittance_gain: float = 0.005
     speed_gain: float = 0.03
     speed_cap: float = 0.02
@@ -205,9 +221,23 @@ class TrialConfig:
             raise ValueError(
                 f"curvature must be one of {', '.join(CURVATURE_SOURCES)}, got {self.curvature!r}"
             )
-        if not (np.isfinite(self.support_moment_budget) and self.support_moment_budget >= 0):
+        if not 0.0 <= self.balance_low < self.balance_high:
             raise ValueError(
-                f"support_moment_budget must be >= 0 N·m, got {self.support_moment_budget!r}"
+                f"need 0 <= balance_low < balance_high, got {self.balance_low!r}, "
+                f"{self.balance_high!r}"
+            )
+        for name in (
+            "admittance_weight",
+            "arm_normal_weight",
+            "opening_room",
+            "force_integral_time",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.servo_lead not in SERVO_LEADS:
+            raise ValueError(
+                f"servo_lead must be one of {', '.join(SERVO_LEADS)}, got {self.servo_lead!r}"
             )
         for name in (
             "control_hz",

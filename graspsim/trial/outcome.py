@@ -8,7 +8,7 @@ from enum import StrEnum
 import mujoco
 import numpy as np
 
-from graspsim.ground_truth import collisions
+from graspsim.ground_truth import ObjectMotion, collisions
 from graspsim.scene import Scene
 
 
@@ -21,6 +21,7 @@ class Outcome(StrEnum):
     CONTACT_LOST = "contact_lost"
     JOINT_LIMIT = "joint_limit"
     BLOCKED = "blocked"
+    TIPPED = "tipped"
     TIMEOUT = "timeout"
     UNSTABLE = "unstable"
 
@@ -61,3 +62,15 @@ def check_unstable(data: mujoco.MjData) -> Stop | None:
     if not (np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()):
         return Stop(Outcome.UNSTABLE, "NaN in the state")
     return None
+
+
+def check_tipped(motion: ObjectMotion) -> Stop | None:
+    """The free-standing object knocked over or pushed away during synthesis (tilted past 20°
+    or moved more than 2 cm, ground truth: the operator's eyes): a failed grasp."""
+    if not motion.over():
+        return None
+    return Stop(
+        Outcome.TIPPED,
+        f"object tilted {np.degrees(motion.max_tilt):.0f}°, moved "
+        f"{1e3 * motion.max_translation:.0f} mm",
+    )

@@ -72,7 +72,6 @@ from graspsim.trial.placement import (
 )
 from graspsim.trial.record import TrialObserver
 from graspsim.trial.robot import TrialRobot
-from graspsim.trial.support_budget import SupportBudget
 from graspsim.trial.synthesis import SynthesisResult, synthesize
 
 #: The outcomes after which a trial regrasps (the others are the operator's stop, a collision,
@@ -410,6 +409,7 @@ def plan(
             planner.hand,
             line_angle,
             tilt,
+            cfg.opening_room,
         )
         if pre is None:
             continue
@@ -472,14 +472,11 @@ def _palm_backed_off(robot: TrialRobot, kin: RobotKinematics, distance: float) -
 
 
 def _fresh_memory(robot: TrialRobot) -> None:
-    """A new attempt starts with empty contact memory and the grip's budget at the setpoint."""
+    """A new attempt starts with empty contact memory and the force schedule light."""
     cfg = robot.config
     estimates = cfg.curvature == "estimated" and LAW_SPECS[cfg.law].needs_curvature
     robot.contact_memory = ContactMemory(len(FINGERS), cfg.memory_ticks, shapes=estimates)
-    budget = robot.budget
-    robot.budget = SupportBudget(
-        cfg.force_setpoint, cfg.min_force_setpoint, cfg.support_moment_budget, budget.base
-    )
+    robot.new_attempt_force_loop()
 
 
 @dataclass

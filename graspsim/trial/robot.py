@@ -30,6 +30,7 @@ from graspsim.qp.limits import (
     avoidance_for_scene,
 )
 from graspsim.qp.tasks import (
+    ArmNormalTask,
     ContactTrackingTask,
     DampingTask,
     JointVelocityTask,
@@ -41,7 +42,7 @@ from graspsim.qp.tasks import (
 from graspsim.robot_index import ARM_JOINTS, FINGERS
 from graspsim.scene import Scene, SceneConfig, build_scene
 from graspsim.trial.config import TrialConfig, substeps
-from graspsim.trial.support_budget import SupportBudget
+from graspsim.trial.force_schedule import ForceIntegral, ForceSchedule
 
 #: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
@@ -52,9 +53,6 @@ FREE_FINGER_CLOSING = 0.25
 #: (1/s), so that its links stay off the object while its partner holds the contact.
 FREE_MEMBER_INNER = 0.05
 FREE_MEMBER_GAIN = 2.0
-#: The normal admittance's weight relative to contact tracking: when the hand cannot do both
-#: (fingers at their opening limit), the force wins over the sliding.
-ADMITTANCE_WEIGHT = 10.0
 
 
 def grip_speeds(pressing: np.ndarray, squeeze: np.ndarray, gain: float, cap: float) -> np.ndarray:
@@ -103,11 +101,24 @@ class TrialRobot:
             model.actuator_gainprm[:, 0]
         )
         self._build_hybrid_layer()
-        # The object's base centre as placed (vision): the support the grip's budget protects.
-        table = self.scene.config
-        base = np.array([*table.object_xy, table.table_pos[2]])
-        self.budget = SupportBudget(
-            config.force_setpoint, config.min_force_setpoint, config.support_moment_budget, base
+        if config.servo_lead == "none":
+            self.servo_lead[:] = 0.0
+        elif config.servo_lead == "arm":
+            arm = np.zeros(len(self.servo_lead), dtype=bool)
+            arm[self.arm_vars] = True
+            self.servo_lead[~arm] = 0.0
+        self.new_attempt_force_loop()
+
+    def new_attempt_force_loop(self) -> None:
+        """The force loop's state at an attempt's start: the schedule light, no integral."""
+        self.schedule = self.new_schedule()
+        self.force_integral = ForceIntegral(len(FINGERS), self.config.force_integral_time, self.dt)
+
+    def new_schedule(self) -> ForceSchedule:
+        """The balance-scheduled setpoint of an attempt (graspsim/trial/force_schedule.py)."""
+        cfg = self.config
+        return ForceSchedule(
+            cfg.force_setpoint, cfg.min_force_setpoint, cfg.balance_high, cfg.balance_low
         )
 
     def _build_hybrid_layer(self) -> None:
@@ -190,21 +201,15 @@ class TrialRobot:
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
         if squeeze is None:
             # A lost contact goes back in at the nominal setpoint's speed, however light the
-            # budget keeps the touching ones.
-            setpoints = np.where(
-                sensed.active[tracked], self.budget.update(sensed), cfg.force_setpoint
+            # schedule keeps the touching ones.
+            active = sensed.active[tracked]
+            setpoints = np.where(active, self.schedule.effective, cfg.force_setpoint)
+            error = np.zeros(len(FINGERS))
+            error[tracked] = pressing - setpoints
+            integral = self.force_integral.update(error, sensed.active)[tracked]
+            speeds = admittance_speed(
+                pressing + integral, setpoints, cfg.admittance_gain, cfg.normal_speed_cap
             )
-            if cfg.balanced_grip:
-                speeds = grip_speeds(
-                    pressing,
-                    np.full(len(tracked), self.budget.effective),
-                    cfg.admittance_gain,
-                    cfg.normal_speed_cap,
-                )
-            else:
-                speeds = admittance_speed(
-                    pressing, setpoints, cfg.admittance_gain, cfg.normal_speed_cap
-                )
         else:
             speeds = grip_speeds(
                 pressing, squeeze[tracked], cfg.admittance_gain, cfg.normal_speed_cap
@@ -216,12 +221,14 @@ class TrialRobot:
         kappa = memory.curvature_along(tracked, tangential[tracked])
         tasks = [
             ContactTrackingTask(frames, velocities, normals, kappa, self.sensor.radius),
-            NormalAdmittanceTask(frames, normals, speeds, weight=ADMITTANCE_WEIGHT),
+            NormalAdmittanceTask(frames, normals, speeds, weight=cfg.admittance_weight),
             PadRollingTask(frames, memory.positions[tracked], cfg.pad_roll_gain, cfg.pad_dead_band),
             self.posture,
             JointVelocityTask(self._joint_targets(memory)),
             self.damping,
         ]
+        if cfg.arm_normal_weight > 0:
+            tasks.append(ArmNormalTask(frames, normals, self.arm_vars, cfg.arm_normal_weight))
         self._solve(tasks)
 
     def close_step(self, closing: np.ndarray) -> None:

@@ -16,7 +16,7 @@ from graspsim.grasp_contacts import grasp_contacts
 from graspsim.ground_truth import ObjectMotion, true_contacts
 from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.robot_index import FINGERS
-from graspsim.trial.outcome import Outcome, check_stop
+from graspsim.trial.outcome import Outcome, check_stop, check_tipped
 from graspsim.trial.record import Tick, TrialObserver
 from graspsim.trial.robot import TrialRobot
 
@@ -101,6 +101,7 @@ def synthesize(
             result.outcome, result.ticks = Outcome.CONTACT_LOST, tick
             break
         eps_f_now, eps_m_now = grasp.residuals() if grasp else (np.nan, np.nan)
+        robot.schedule.update(eps_f_now, eps_m_now)
         sensed_at = clock()
         # Law: tangential contact velocities, one speed factor for all contacts (it keeps the
         # law's direction in contact space), distributed to the physical fingers.
@@ -125,6 +126,8 @@ def synthesize(
         # Check: the stop check, then convergence, joint-limit stall, blocked.
         outcome, reason = None, ""
         stop = check_stop(robot.scene)
+        if stop is None:
+            stop = check_tipped(motion)
         if stop is not None:
             outcome, reason = stop.outcome, stop.reason
         converged = (
@@ -228,8 +231,7 @@ def _record(
             "qp_path": robot.qp_path,
             "avoidance_rows": robot.avoidance_rows,
             "mode": mode,
-            "force_setpoint": robot.budget.effective,
-            "tipping_moment": robot.budget.moment,
+            "force_setpoint": robot.schedule.effective,
             "true_positions": truth.positions,
             "true_normals": truth.normals,
             "true_touching": truth.touching,

@@ -1,5 +1,6 @@
 """Tasks of the hybrid layer: each contributes a quadratic term to the tick's QP."""
 
+from graspsim.qp.tasks.arm_normal import ArmNormalTask
 from graspsim.qp.tasks.base import Objective, Residual, Task
 from graspsim.qp.tasks.contact_tracking import ContactTrackingTask
 from graspsim.qp.tasks.damping import DampingTask
@@ -10,6 +11,7 @@ from graspsim.qp.tasks.posture import PostureTask
 
 __all__ = [
     "PAD_FRONT",
+    "ArmNormalTask",
     "ContactTrackingTask",
     "DampingTask",
     "JointVelocityTask",
