@@ -5,6 +5,9 @@ residuals about the contact centroid, Cartesian tangential velocities (k, 3), v_
 
     from controllers import Contacts, LAWS, residuals
     v = LAWS["approx_null_space"](Contacts(r, n))       # eq. (25)
+
+``LAWS`` and ``LAW_SPECS`` also hold installed laws (entry points ``graspsim.laws``) and resolve
+laws of one's own, ``LAWS["path/to/file.py:NAME"]`` (controllers/registry.py).
 """
 
 from controllers._linalg import cross

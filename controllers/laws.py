@@ -1,22 +1,16 @@
 """The registry of grasp control laws: ``LAWS[name](contacts, **params) -> (k, 3)``, and their
-specs (:class:`controllers.law_spec.LawSpec`) in ``LAW_SPECS``."""
+specs (:class:`controllers.law_spec.LawSpec`) in ``LAW_SPECS``.
+
+Keys: "force" eq. (3), "moment" eq. (6), "null_space" eq. (7), "switching" eq. (18),
+"approx_null_space" eq. (25), then the laws installed packages register (entry-point group
+``graspsim.laws``); lookups also take a reference to a law of one's own, ``module:NAME`` or
+``path/to/file.py:NAME``. Both mappings are views of one
+:class:`controllers.registry.LawRegistry`, the owner of where laws come from and of their checks.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from types import MappingProxyType
-
-from controllers.approx_null_space_law import SPEC as APPROX_NULL_SPACE
-from controllers.force_law import SPEC as FORCE
 from controllers.law_spec import Law, LawSpec
-from controllers.moment_law import SPEC as MOMENT
-from controllers.null_space_law import SPEC as NULL_SPACE
-from controllers.switching_law import SPEC as SWITCHING
+from controllers.registry import LAW_SPECS, LAWS, LawRegistry
 
-#: name -> spec. "force" eq. (3), "moment" eq. (6), "null_space" eq. (7),
-#: "switching" eq. (18), "approx_null_space" eq. (25).
-LAW_SPECS: Mapping[str, LawSpec] = MappingProxyType(
-    {spec.name: spec for spec in (FORCE, MOMENT, NULL_SPACE, SWITCHING, APPROX_NULL_SPACE)}
-)
-#: name -> law function.
-LAWS: Mapping[str, Law] = MappingProxyType({name: spec.law for name, spec in LAW_SPECS.items()})
+__all__ = ["LAWS", "LAW_SPECS", "Law", "LawRegistry", "LawSpec"]

@@ -33,14 +33,15 @@ Files in the output folder:
 ``summary.json``, ``timing.json``, ``run.json`` and the figures are written atomically (a
 temporary file in the folder, then renamed), so a kill never leaves half of one.
 
-Faults: a trial that raises becomes a record with outcome ``unstable`` and the exception as its
-``reason``; a trial that kills its worker process (a segfault, or an outside kill such as the
-OOM killer's) is re-run alone in a fresh process and, if it dies there too, recorded as
-``unstable`` with the reason "the trial's worker process died (crash)". Such a crash record is
-not a result of the seed, so ``--resume`` runs that seed again (a trial that crashes every time
-stays ``unstable`` with that reason). With ``--resume --rerun``, a seed whose trace could not be
-written is run again too. If the batch process dies (``kill -9``), its workers exit by
-themselves and hold no lock on the log, so ``--resume`` can continue at once.
+Faults: a trial whose control law raises ends with outcome ``error``, the law's exception as its
+``reason`` (graspsim/trial/run.py); a trial that raises otherwise becomes a record with outcome
+``unstable`` and the exception as its ``reason``; a trial that kills its worker process (a
+segfault, or an outside kill such as the OOM killer's) is re-run alone in a fresh process and, if
+it dies there too, recorded as ``unstable`` with the reason "the trial's worker process died
+(crash)". Such a crash record is not a result of the seed, so ``--resume`` runs that seed again (a
+trial that crashes every time stays ``unstable`` with that reason). With ``--resume --rerun``, a
+seed whose trace could not be written is run again too. If the batch process dies (``kill -9``),
+its workers exit by themselves and hold no lock on the log, so ``--resume`` can continue at once.
 """
 
 from __future__ import annotations

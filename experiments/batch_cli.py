@@ -9,15 +9,14 @@ import shlex
 import sys
 from pathlib import Path
 
-from controllers import LAWS
 from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
-    StoreExplicit,
     add_avoidance_argument,
     add_config_arguments,
     add_curvature_argument,
     add_executor_arguments,
+    add_law_argument,
     add_max_ticks_argument,
     add_regrasps_argument,
     add_workers_argument,
@@ -46,13 +45,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_h
         default=0,
         help=f"base seed S: trial i runs with seed S*{SEED_STRIDE}+i (default 0: seeds 0, 1, ...)",
     )
-    parser.add_argument(
-        "--law",
-        action=StoreExplicit,
-        choices=sorted(LAWS),
-        default=DEFAULT_LAW,
-        help=f"grasp control law (default {DEFAULT_LAW}, eq. 25, the paper's experiments)",
-    )
+    add_law_argument(parser, DEFAULT_LAW)
     add_workers_argument(parser)
     add_executor_arguments(parser)
     add_curvature_argument(parser)

@@ -16,6 +16,11 @@ file) for dicts such as ``law_params``. Precedence, lowest first:
    with ``--set`` takes the last value. A flag that is not given sets nothing, so the file's
    value stands.
 
+``--law`` (:func:`add_law_argument`) takes a built-in or installed law's name, or a law of one's
+own, ``module:NAME`` or ``path/to/file.py:NAME`` (controllers/registry.py): it is loaded when the
+flag is read, and its parameters and outputs are checked with the configuration, before any
+trial runs.
+
 What a command fixes itself (the towel-roll command's object, the law comparison's laws) cannot
 be set to anything else. Unknown names are refused with the list of known ones, and
 TrialConfig's own checks apply; every error is one line and exit code 2.
@@ -34,6 +39,8 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 from typing import Any, NoReturn
 
+from controllers import LAW_SPECS
+from controllers.registry import LawError
 from graspsim.model_files import known_objects, object_spec
 from graspsim.trial import TrialConfig
 from graspsim.trial.config import check_law_params, scene_object
@@ -156,6 +163,44 @@ def add_avoidance_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def law_argument(value: str) -> str:
+    """argparse type for ``--law``: a built-in or installed law's name, or a reference to one's
+    own (``module:NAME``, ``path/to/file.py:NAME``; a file kept with its absolute path), which
+    is loaded here: a module or file that cannot be imported, a missing name or one that is not
+    a law is one error line. (Its parameters and outputs are checked with the configuration.)"""
+    try:
+        law = LAW_SPECS.canonical(value)
+        LAW_SPECS[law]
+    except LawError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return law
+
+
+def law_help(default: str) -> str:
+    """``--law``'s help: the laws one can name (built-in, installed) and the references."""
+    installed = LAW_SPECS.installed()
+    names = ", ".join(LAW_SPECS.builtin)
+    if installed:
+        names += "; installed: " + ", ".join(sorted(installed))
+    return (
+        f"grasp control law: {names}; or one's own, MODULE:NAME or PATH.py:NAME (a LawSpec or a "
+        f"law function; docs/usage.md, 'Your own control law'). Default {default}"
+        + (", eq. 25, the paper's experiments" if default == "approx_null_space" else "")
+    ).replace("%", "%%")
+
+
+def add_law_argument(parser: argparse.ArgumentParser, default: str) -> None:
+    """The shared ``--law`` flag (:func:`law_argument`), a configuration flag."""
+    parser.add_argument(
+        "--law",
+        action=StoreExplicit,
+        type=law_argument,
+        default=default,
+        metavar="LAW",
+        help=law_help(default),
+    )
+
+
 def add_max_ticks_argument(parser: argparse.ArgumentParser) -> None:
     """The shared ``--max-ticks`` flag: a trial's timeout in controller ticks."""
     parser.add_argument(
@@ -268,6 +313,11 @@ def field_value(name: str, value: Any) -> Any:
     if origin is str:
         if not isinstance(value, str):
             wrong("text")
+        if name == "law":  # a file reference kept with its absolute path
+            try:
+                return LAW_SPECS.canonical(value)
+            except LawError as error:
+                raise ValueError(f"law: {error}") from None
         return OBJECT_ALIASES.get(value, value) if name == "object" else value
     if origin is dict:
         if not isinstance(value, dict):
@@ -506,8 +556,6 @@ def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None
     """The flags of a one-trial command (``experiments.trial``, ``experiments.view``): the
     object, contacts, law, seed, timeout, rate, force setpoint, noise, hold, avoidance, curvature
     and ``--set`` / ``--config``; defaults are TrialConfig's."""
-    from controllers import LAWS
-
     parser.add_argument(
         "--object",
         action=StoreExplicit,
@@ -527,13 +575,7 @@ def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None
         default=TrialConfig.contacts,
         help="2 (default): F1+F2 as one virtual finger against F3 (Exp. 1, 3); 3: tripod (Exp. 2)",
     )
-    parser.add_argument(
-        "--law",
-        action=StoreExplicit,
-        choices=sorted(LAWS),
-        default=TrialConfig.law,
-        help=f"grasp control law (default {TrialConfig.law}, eq. 25, the paper's experiments)",
-    )
+    add_law_argument(parser, TrialConfig.law)
     parser.add_argument("--seed", type=non_negative_int, default=0, help=seed_help)
     add_max_ticks_argument(parser)
     parser.add_argument(

@@ -2,6 +2,7 @@
 
     python -m experiments.compare [--trials 10] [--workers W] [--out out/compare]
         [--laws force,switching,approx_null_space,null_space] [--curvature oracle|estimated|both]
+        [--experiments towel_roll_2,towel_roll_3,squirt_bottle,detergent_bottle]
 
 Runs ``force`` (eq. 3), ``switching`` (eq. 18), ``approx_null_space`` (eq. 25, the paper's
 experiments) and ``null_space`` (eq. 7, which needs the object's curvature: "oracle curvature")
@@ -15,6 +16,11 @@ interrupted comparison.
 ("oracle", row ``null_space``), estimated from the sensed contacts ("estimated", row
 ``null_space_estimated``, with the estimate's median relative error against the analytic
 operator under the table), or both rows (the default).
+
+``--laws`` also takes installed laws by name and laws of one's own, ``module:NAME`` or
+``path/to/file.py:NAME`` (controllers/registry.py; e.g. ``--laws
+force,approx_null_space,~/laws/scheduled.py:SPEC``): each is a row named by its spec's name, after
+the paper's laws, checked before any trial runs. ``--experiments`` runs a subset of the four.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from controllers import LAW_SPECS
+from controllers.registry import LawError
 from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
@@ -62,14 +70,38 @@ EXPERIMENTS = {
 
 
 def _law_list(value: str) -> tuple[str, ...]:
-    """argparse type: a comma-separated subset of ``LAWS_COMPARED`` (in the table's order)."""
+    """argparse type: comma-separated laws, the paper's of ``LAWS_COMPARED`` (in the table's
+    order), then any other law by name or reference (in the order given; loaded here, one error
+    line if one cannot be)."""
     names = [name.strip() for name in value.split(",") if name.strip()]
-    unknown = [name for name in names if name not in LAWS_COMPARED]
+    if not names:
+        raise argparse.ArgumentTypeError(f"no law in {value!r} (known: {', '.join(LAWS_COMPARED)})")
+    others = []
+    for name in names:
+        if name in LAWS_COMPARED:
+            continue
+        try:
+            law = LAW_SPECS.canonical(name)
+            LAW_SPECS[law]
+        except LawError as error:
+            raise argparse.ArgumentTypeError(
+                f"{error} (compared by name: {', '.join(LAWS_COMPARED)})"
+            ) from None
+        if law not in others:
+            others.append(law)
+    return (*(law for law in LAWS_COMPARED if law in names), *others)
+
+
+def _experiment_list(value: str) -> tuple[str, ...]:
+    """argparse type: a comma-separated subset of :data:`EXPERIMENTS` (in their order)."""
+    names = [name.strip() for name in value.split(",") if name.strip()]
+    unknown = [name for name in names if name not in EXPERIMENTS]
     if unknown or not names:
         raise argparse.ArgumentTypeError(
-            f"unknown law {', '.join(unknown) or repr(value)} (known: {', '.join(LAWS_COMPARED)})"
+            f"unknown experiment {', '.join(unknown) or repr(value)} "
+            f"(known: {', '.join(EXPERIMENTS)})"
         )
-    return tuple(law for law in LAWS_COMPARED if law in names)
+    return tuple(name for name in EXPERIMENTS if name in names)
 
 
 def curvature_error(path: Path) -> dict:
@@ -106,7 +138,14 @@ def build_parser() -> OneLineParser:
         "--laws",
         type=_law_list,
         default=LAWS_COMPARED,
-        help=f"comma-separated laws to compare (default: {','.join(LAWS_COMPARED)})",
+        help=f"comma-separated laws to compare (default: {','.join(LAWS_COMPARED)}); also an "
+        "installed law's name or one's own, MODULE:NAME or PATH.py:NAME",
+    )
+    parser.add_argument(
+        "--experiments",
+        type=_experiment_list,
+        default=tuple(EXPERIMENTS),
+        help=f"comma-separated experiments to run (default: {','.join(EXPERIMENTS)})",
     )
     parser.add_argument(
         "--curvature",
@@ -124,9 +163,9 @@ def build_parser() -> OneLineParser:
     return parser
 
 
-def row(experiment: str, law: str, summary: dict) -> dict:
+def row(experiment: str, law: str, summary: dict, reference: str | None = None) -> dict:
     """One line of the table from a batch summary (``law``: the row's name, a law or
-    ``null_space_estimated``)."""
+    ``null_space_estimated``; ``reference``: the law the row ran, for its label)."""
     conv = summary["convergence"]
     unsupported = [
         reason
@@ -136,7 +175,7 @@ def row(experiment: str, law: str, summary: dict) -> dict:
     return {
         "experiment": experiment,
         "law": law,
-        "label": LABELS[law],
+        "label": label(law, reference or law),
         "trials": summary["trials"],
         "outcomes": {k: v for k, v in summary["outcomes"].items() if v},
         "converged": conv["converged"],
@@ -151,6 +190,14 @@ def row(experiment: str, law: str, summary: dict) -> dict:
         if unsupported
         else "",
     }
+
+
+def label(row_name: str, law: str) -> str:
+    """A row's label: the paper's law and its equation, or another law's name and the equation
+    its spec gives."""
+    if row_name in LABELS:
+        return LABELS[row_name]
+    return f"{row_name} ({LAW_SPECS[law].equation})"
 
 
 def _cell(value, spec: str) -> str:
@@ -196,12 +243,13 @@ def markdown(rows: list[dict], trials: int, seed: int) -> str:
 def compared_rows(
     curvature: str, laws: tuple[str, ...] = LAWS_COMPARED
 ) -> list[tuple[str, str, str]]:
-    """(row name, law, curvature source) of each row of an experiment: the ``laws``, the
-    null-space law once per curvature source asked for."""
+    """(row name, law, curvature source) of each row of an experiment: the ``laws`` (a law of
+    one's own named by :meth:`controllers.registry.LawRegistry.label`), the null-space law once
+    per curvature source asked for."""
     rows = []
     for law in laws:
         if law != "null_space":
-            rows.append((law, law, "oracle"))
+            rows.append((LAW_SPECS.label(law), law, "oracle"))
             continue
         for source in ("oracle", "estimated"):
             if curvature in (source, "both"):
@@ -226,8 +274,15 @@ def main(argv: list[str] | None = None) -> int:
             ),
         )
         for name, (obj, contacts) in EXPERIMENTS.items()
+        if name in args.experiments
         for row_name, law, curvature in compared_rows(args.curvature, args.laws)
     ]
+    rows_named = [row_name for row_name, _, _ in compared_rows(args.curvature, args.laws)]
+    if clash := sorted({n for n in rows_named if rows_named.count(n) > 1}):
+        parser.error(
+            f"--laws: two rows would be named {clash[0]} (a row and its folder are named by the "
+            "law's spec): give each law of one's own a LawSpec name of its own"
+        )
     executor = executor_from_args(parser, args)
     rows = []
     try:
@@ -241,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
                 quiet=args.quiet,
                 executor=executor,
             )
-            rows.append(row(name, row_name, summary))
+            rows.append(row(name, row_name, summary, law))
             if curvature == "estimated" and law == "null_space":
                 error = curvature_error(args.out / name / row_name / RECORDS)
                 rows[-1]["curvature_error_median"] = error["median"]

@@ -11,18 +11,34 @@ slow: residual still falling; cycling: moving without net decrease).
 
     python -m experiments.compare_laws            # the README table
     python -m experiments.compare_laws --starts 40 --steps 500
+    python -m experiments.compare_laws --law ~/laws/scheduled.py:SPEC   # and a law of one's own
+
+``--law`` (repeatable) adds rows for an installed law by name or a law of one's own,
+``module:NAME`` or ``path/to/file.py:NAME`` (controllers/registry.py), run with its function's
+defaults (as the paper's rows: kinematic, not closed-loop, parameters) and, when its spec says it
+needs curvature, the surface's shape operators. The
+simulator calls it on the whole batch of starts at once (contacts of shape (B, k, 3)): it is
+checked on batched test contacts first, one error line if it fails.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from controllers import Capsule, Ellipsoid, Superellipsoid, Surface, random_starts, simulate
+from controllers import (
+    LAW_SPECS,
+    Capsule,
+    Ellipsoid,
+    Superellipsoid,
+    Surface,
+    random_starts,
+    simulate,
+)
 from controllers.simulate import TOL, Trajectory
+from experiments.cli import OneLineParser, law_argument
 
 SURFACES: dict[str, Surface] = {
     "ellipsoid 0.6×0.8×1": Ellipsoid((0.6, 0.8, 1.0)),
@@ -61,7 +77,15 @@ def _fmt_steps(steps: np.ndarray) -> tuple[str, str]:
     return f"{np.median(steps):.0f}", f"{np.percentile(steps, 90):.0f}"
 
 
-def run(n_starts: int, steps: int, seed: int, ks: Sequence[int]) -> str:
+def run(
+    n_starts: int,
+    steps: int,
+    seed: int,
+    ks: Sequence[int],
+    variants: Mapping[str, tuple[str, dict[str, float]]] = LAW_VARIANTS,
+) -> str:
+    """The Markdown table: one row per surface, contact count and law variant (label ->
+    (law, parameters)); a law's spec says whether it gets the surface's curvature."""
     rows = [
         "| surface | k | law | success | median steps | p90 steps | median steps, common "
         "starts | failures (stalled/slow/cycling) |",
@@ -71,8 +95,15 @@ def run(n_starts: int, steps: int, seed: int, ks: Sequence[int]) -> str:
         for k in ks:
             starts = random_starts(surf, k, n_starts, seed)
             runs = {
-                name: simulate(surf, starts, law, steps=steps, params=params)
-                for name, (law, params) in LAW_VARIANTS.items()
+                name: simulate(
+                    surf,
+                    starts,
+                    LAW_SPECS[law].law,
+                    steps=steps,
+                    params=params,
+                    oracle_curvature=LAW_SPECS[law].needs_curvature,
+                )
+                for name, (law, params) in variants.items()
             }
             common = np.logical_and.reduce([runs[name].success for name in MAIN])
             for name, tr in runs.items():
@@ -89,8 +120,25 @@ def run(n_starts: int, steps: int, seed: int, ks: Sequence[int]) -> str:
     return "\n".join(rows)
 
 
+def _variants(parser: OneLineParser, laws: Sequence[str]) -> dict[str, tuple[str, dict]]:
+    """The paper's variants and a row per law of ``--law`` (checked on batched test contacts,
+    one error line if it fails), labelled by its spec's name and equation."""
+    variants = dict(LAW_VARIANTS)
+    for law in laws:
+        try:
+            LAW_SPECS.check(law, {}, batch=True)
+        except ValueError as error:
+            parser.error(f"argument --law: {error}")
+        spec = LAW_SPECS[law]
+        label = f"{spec.name} ({spec.equation})"
+        if label in variants:
+            parser.error(f"argument --law: two rows would be labelled {label!r}")
+        variants[label] = (law, {})
+    return variants
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(
+    ap = OneLineParser(
         prog="python -m experiments.compare_laws",
         description="Compare switching (eq. 18), approximate null-space (eq. 25) and exact "
         "null-space (eq. 7) grasp control on analytic surfaces from the same random starts; "
@@ -101,9 +149,19 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--steps", type=int, default=1000, help="step budget per run (1000)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the random starts (0)")
     ap.add_argument("--k", type=int, nargs="+", default=[2, 3], help="contact counts (2 3)")
+    ap.add_argument(
+        "--law",
+        type=law_argument,
+        action="append",
+        default=[],
+        metavar="LAW",
+        help="also compare this law (repeatable): an installed law's name or one's own, "
+        "MODULE:NAME or PATH.py:NAME; it must accept batched contacts (B, k, 3)",
+    )
     args = ap.parse_args(argv)
+    variants = _variants(ap, args.law)
     t0 = time.perf_counter()
-    table = run(args.starts, args.steps, args.seed, args.k)
+    table = run(args.starts, args.steps, args.seed, args.k, variants)
     print(table)
     print(
         f"\n{args.starts} starts per row, seed {args.seed}, budget {args.steps} steps, "

@@ -41,7 +41,8 @@ TITLES = {
 
 def _title(summary: dict) -> str:
     name = TITLES.get(summary["object"], summary["object"])
-    return f"{name}, {summary['contacts']} contacts, {summary['law']}"
+    law = summary["law"].rsplit("/", 1)[-1]  # a file law: its file's name and NAME
+    return f"{name}, {summary['contacts']} contacts, {law}"
 
 
 def _save(figure: Figure, path: Path) -> Path:

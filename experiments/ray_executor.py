@@ -21,6 +21,14 @@ driver's Ray logger shows errors only (its warnings, e.g. on token authenticatio
 and the workers' and Ray's processes' output stays in Ray's log files (``/tmp/ray/session_*``),
 not copied to the driver. Ray's error reports (a worker that died) still show.
 
+Laws of one's own (``--law PATH.py:NAME``): the file's source, as the driver checked it, goes
+with every task (:meth:`controllers.registry.LawRegistry.shipment`) and the worker loads it in
+place of the file, so a node that does not have the file runs it (the file must import only
+what is installed there). A ``module:NAME`` or an installed law (entry point ``graspsim.laws``)
+must be importable on every node, as graspsim itself: a local Ray's workers see the driver's
+folder and ``PYTHONPATH``. A worker that cannot load the law records the trial as ``error``
+with the reason.
+
 Hand-written rather than ``ray.util.multiprocessing.Pool``: that pool hides which task a dead worker
 was running, and the records need it.
 """
@@ -34,6 +42,7 @@ import socket
 from collections.abc import Callable
 from pathlib import Path
 
+from controllers import LAW_SPECS
 from experiments.records import BatchError, crash_record, run_one, trial_outputs
 from graspsim.trial import TrialConfig
 
@@ -145,6 +154,19 @@ def _probe(host: str, port: int) -> str | None:
     return None
 
 
+def _with_law(
+    trial: Callable[..., dict],
+    shipment: dict[str, str],
+    config: TrialConfig,
+    seed: int,
+    trace: str | None,
+    snapshots: str | None,
+) -> dict:
+    """A Ray task: take the driver's file law sources (``shipment``), then run ``trial``."""
+    LAW_SPECS.receive(shipment)
+    return trial(config, seed, trace, snapshots)
+
+
 def ray_runner(address: str | None = None):
     """A :class:`experiments.pool.TrialRunner` on Ray: :func:`run_trials_ray` joining
     ``address`` (None: the ``RAY_ADDRESS`` variable, else a local Ray)."""
@@ -189,12 +211,14 @@ def run_trials_ray(
         except (ConnectionError, ValueError, RuntimeError) as error:
             where = address or "a local Ray"
             raise BatchError(f"--executor ray: cannot start or join {where}: {error}") from None
-    task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=False)(trial)
+    task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=False)(_with_law)
+    shipment = ray.put(LAW_SPECS.shipment(config.law))
     crash = ray.exceptions.RayError
     flight: dict = {}
     try:
         for seed in seeds:
-            flight[task.remote(config, seed, *trial_outputs(seed, trace_dir, snapshot_dir))] = seed
+            outputs = trial_outputs(seed, trace_dir, snapshot_dir)
+            flight[task.remote(trial, shipment, config, seed, *outputs)] = seed
         while flight:
             done, _ = ray.wait(list(flight), num_returns=1)
             for ref in done:

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from graspsim.trial import TrialConfig, TrialRecord, run_trial
+from controllers.registry import LawError, LawRaised
+from graspsim.trial import Outcome, TrialConfig, TrialRecord, run_trial
 
 RECORDS = "trials.jsonl"
 
@@ -47,10 +48,18 @@ def finite(value):
     return value
 
 
-def failure_record(config: TrialConfig, seed: int, reason: str, wall_s: float = 0.0) -> dict:
+def failure_record(
+    config: TrialConfig,
+    seed: int,
+    reason: str,
+    wall_s: float = 0.0,
+    outcome: Outcome = Outcome.UNSTABLE,
+) -> dict:
     """The record of a trial that did not produce one (it raised, or its process died): the
-    schema of :class:`graspsim.trial.TrialRecord`, outcome ``unstable``, ``reason`` saying why."""
-    return finite(TrialRecord.failed(config, seed, reason, wall_s).to_json(with_history=True))
+    schema of :class:`graspsim.trial.TrialRecord`, outcome ``unstable`` (``error`` when its law
+    could not be loaded or raised), ``reason`` saying why."""
+    record = TrialRecord.failed(config, seed, reason, wall_s, outcome)
+    return finite(record.to_json(with_history=True))
 
 
 def crash_record(config: TrialConfig, seed: int, detail: str = "") -> dict:
@@ -86,7 +95,8 @@ def trial_outputs(
 def run_one(
     config: TrialConfig, seed: int, trace: str | None = None, snapshots: str | None = None
 ) -> dict:
-    """One trial as a JSON-ready record; an exception becomes an ``unstable`` record.
+    """One trial as a JSON-ready record; an exception becomes an ``unstable`` record (an
+    ``error`` one when the law could not be loaded here, or raised outside the control loop).
 
     ``trace``: a rerun trace file (a failure is the record's ``trace_error``); ``snapshots``: a
     folder for the trial's start and final pictures (:mod:`experiments.snapshots`; a failure is
@@ -99,6 +109,8 @@ def run_one(
         observers = snapshot_observers(snapshots)
     try:
         record = run_trial(config, seed, observers)
+    except (LawError, LawRaised) as error:  # e.g. a worker that cannot import the law
+        return failure_record(config, seed, str(error), time.perf_counter() - start, Outcome.ERROR)
     except Exception as error:  # the batch goes on whatever one trial does
         where = traceback.extract_tb(error.__traceback__)[-1]
         reason = (

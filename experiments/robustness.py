@@ -53,12 +53,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from controllers import LAWS
+from controllers import LAW_SPECS
 from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
     add_avoidance_argument,
     add_executor_arguments,
+    add_law_argument,
     add_max_ticks_argument,
     add_workers_argument,
     executor_from_args,
@@ -350,7 +351,7 @@ def run_sweep(
         )
     rows = [row(cell, summaries[cell.folder]) for cell in cells]
     write_table(rows, out)
-    write_figures(rows, out, law)
+    write_figures(rows, out, LAW_SPECS.label(law))
     wall = time.perf_counter() - start
     timing = {"wall_s_this_session": wall, "workers": workers, "cells": len(distinct)}
     _atomic_write(out / "timing.json", json.dumps(timing, indent=1) + "\n")
@@ -391,7 +392,7 @@ def build_parser() -> OneLineParser:
         help=f"comma-separated subset of {','.join(FACTORS)} (default: all)",
     )
     parser.add_argument("--trials", type=positive_int, default=20, help="trials per cell (20)")
-    parser.add_argument("--law", choices=sorted(LAWS), default=DEFAULT_LAW, help="control law")
+    add_law_argument(parser, DEFAULT_LAW)
     parser.add_argument(
         "--contacts", type=_contact_list, default=[2, 3], help="contact counts (2,3)"
     )
@@ -426,6 +427,10 @@ def main(argv: list[str] | None = None) -> int:
             avoidance=not args.no_avoidance,
         )
 
+    try:  # the law's parameters and outputs checked before any trial (one error line)
+        base(args.contacts[0])
+    except ValueError as error:
+        parser.error(str(error))
     executor = executor_from_args(parser, args)
     start = time.perf_counter()
     try:

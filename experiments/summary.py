@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers import LAW_SPECS
 from experiments.records import finite, latest
 from graspsim.trial import OUTCOMES, TrialConfig
 
@@ -43,13 +44,13 @@ def trial_seed(base: int, index: int) -> int:
 
 
 def experiment_name(config: TrialConfig) -> str:
-    """``towel_roll_2``, ``squirt_bottle``, ...; a non-default law, a free object, no avoidance
-    or regrasps are appended."""
+    """``towel_roll_2``, ``squirt_bottle``, ...; a non-default law (its name; a law of one's own:
+    its spec's name), a free object, no avoidance or regrasps are appended."""
     name = f"towel_roll_{config.contacts}" if config.object == "towel_roll" else config.object
     if config.object != "towel_roll" and config.contacts != 2:
         name += f"_{config.contacts}"
     if config.law != DEFAULT_LAW:
-        name += f"_{config.law}"
+        name += f"_{LAW_SPECS.label(config.law)}"
     if not config.hold_object:
         name += "_free"
     if not config.avoidance:

@@ -127,7 +127,9 @@ def test_values_are_typed_by_the_field(tmp_path):
         # TrialConfig's own checks, as one line
         ("speed_gain=-1", ["speed_gain must be a positive number"]),
         ("contacts=4", ["contacts must be 2 or 3"]),
-        ("law=nonsense", ["unknown law 'nonsense'"]),
+        ("law=nonsense", ["unknown law 'nonsense'", "MODULE:NAME or PATH.py:NAME"]),
+        ("law=/nonexistent/mylaw.py:law", ["no such file /nonexistent/mylaw.py"]),
+        ("law=no_such_module_xyz:law", ["cannot import no_such_module_xyz"]),
         ("object=banana", ["banana"]),
         # law_params the law's function does not take, or of the wrong type
         ('law_params={"bogus": 1}', ["the approx_null_space law takes damping, rcond, escape"]),

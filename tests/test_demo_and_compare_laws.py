@@ -1,16 +1,22 @@
 """The two scripts nothing else runs: the load-cell demo and the law comparison, through their
-public entry points with tiny inputs (a fraction of a second each)."""
+public entry points with tiny inputs (a fraction of a second each); and the worked example of a
+law of one's own (docs/usage.md), from a file outside the checkout, in ``experiments.compare``
+on the process pool (its records checked) and in ``experiments.compare_laws``."""
 
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
 from controllers.simulate import Trajectory
-from experiments import compare_laws, demo
+from experiments import compare, compare_laws, demo
+from experiments.records import RECORDS, read_records
+from graspsim.trial import OUTCOMES
 
 
 def test_demo_closes_the_hand_and_writes_its_trace(tmp_path, capsys):
@@ -118,3 +124,78 @@ def test_failure_modes_classify_stalled_slow_and_cycling():
     done = _trajectory(eps, speed)
     done.converged_step[:] = 0
     assert compare_laws.failure_modes(done) == {"stalled": 0, "slow": 0, "cycling": 0}
+
+
+# -- the worked example of docs/usage.md, "Your own control law" ------------------------------
+
+USAGE = Path(__file__).resolve().parents[1] / "docs" / "usage.md"
+
+
+def _worked_example(folder: Path) -> Path:
+    """The example law of docs/usage.md (its first ``python`` block after "A worked example"),
+    written to its own file outside the checkout."""
+    text = USAGE.read_text()
+    start = text.index("**A worked example.**")
+    block = text.index("```python\n", start) + len("```python\n")
+    source = text[block : text.index("```", block)]
+    assert len(source.strip().splitlines()) <= 20  # "a 20-line law"
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "blended.py"
+    path.write_text(source)
+    return path
+
+
+def test_the_worked_example_runs_in_compare_on_the_process_pool(tmp_path, capsys):
+    law = f"{_worked_example(tmp_path / 'laws_elsewhere')}:SPEC"
+    out = tmp_path / "compare"
+    argv = ["--laws", f"switching,{law}", "--experiments", "towel_roll_2", "--trials", "2"]
+    argv += ["--max-ticks", "50", "--workers", "2", "--quiet", "--out", str(out)]
+    assert compare.main(argv) == 0
+    table = capsys.readouterr().out
+    assert "| towel_roll_2 | switching (eq. 18) |" in table
+    assert "| towel_roll_2 | blended (eq. 18, moment term faded in) |" in table
+    batch = out / "towel_roll_2" / "blended"
+    records = read_records(batch / RECORDS)
+    assert sorted(r["seed"] for r in records) == [0, 1]
+    for record in records:
+        assert record["law"] == law and record["object"] == "towel_roll"
+        assert record["outcome"] in OUTCOMES and record["outcome"] not in ("error", "unstable")
+        assert 0 < record["ticks"] <= 50, record["ticks"]
+        assert len(record["history"]["eps_f_sensed"]) == record["ticks"]
+    assert json.loads((batch / "run.json").read_text())["config"]["law"] == law
+    assert (batch / "orientation.png").exists() and (batch / "residuals.png").exists()
+    rows = json.loads((out / "compare.json").read_text())
+    assert [(r["law"], r["trials"]) for r in rows] == [("switching", 2), ("blended", 2)]
+    # The same command resumes (the file's absolute path is the law's reference).
+    assert compare.main([*argv, "--resume"]) == 0
+    assert read_records(batch / RECORDS) == records
+
+
+def test_the_worked_example_adds_its_rows_to_compare_laws(tmp_path, capsys):
+    law = f"{_worked_example(tmp_path)}:SPEC"
+    compare_laws.main(["--starts", "3", "--steps", "300", "--k", "2", "--law", law])
+    out = capsys.readouterr().out
+    rows = [ROW.match(line) for line in out.splitlines() if line.startswith("| ") and "dt=" in line]
+    assert all(rows) and len(rows) == len(compare_laws.SURFACES) * (
+        len(compare_laws.LAW_VARIANTS) + 1
+    )
+    mine = {r["surface"]: int(r["success"]) for r in rows if r["law"].startswith("blended")}
+    assert mine["capsule ρ=0.5 h=0.5"] == 100 and len(mine) == len(compare_laws.SURFACES)
+
+
+def test_a_bad_law_in_the_comparisons_is_one_error_line(tmp_path, capsys):
+    path = tmp_path / "flat.py"
+    path.write_text("def flat(contacts):\n    return contacts.normals\n")
+    out = tmp_path / "out"
+    for main, argv in (
+        (compare.main, ["--laws", f"force,{path}:flat", "--out", str(out)]),
+        (compare_laws.main, ["--law", f"{path}:flat"]),
+        (compare.main, ["--laws", f"{path}:missing", "--out", str(out)]),
+    ):
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1, err
+        assert "not tangent" in err[0] or "has no 'missing'" in err[0]
+    assert not out.exists()

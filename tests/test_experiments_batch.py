@@ -287,8 +287,10 @@ def test_a_trial_that_kills_its_worker_becomes_an_unstable_record(tmp_path, monk
         "contact_lost": 0,
         "joint_limit": 0,
         "blocked": 0,
+        "tipped": 0,
         "timeout": 0,
         "unstable": 1,
+        "error": 0,
     }
 
 

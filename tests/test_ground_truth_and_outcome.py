@@ -204,4 +204,5 @@ def test_the_unstable_check_names_the_warning_and_finds_nan(gripping):
         finally:
             array[0] = kept
     assert check_unstable(data) is None
-    assert OUTCOMES[0] == "converged" and len(set(OUTCOMES)) == len(Outcome) == 8
+    assert OUTCOMES[0] == "converged" and len(set(OUTCOMES)) == len(Outcome) == 10
+    assert OUTCOMES[-1] == "error"  # a law that raised (issue 34), last: the summaries' key order

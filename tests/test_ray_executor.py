@@ -2,7 +2,7 @@
 as the process pool for the same seeds, a worker that dies every time recorded as a crash (and
 retried by ``--resume``), one error line without Ray or with a stray ``--ray-address``, and for
 a cluster that cannot be reached one error line within 15 s (nothing written), with Ray's own
-logging kept out of the terminal."""
+logging kept out of the terminal; a law of one's own from a file is shipped to the workers."""
 
 from __future__ import annotations
 
@@ -82,6 +82,26 @@ def test_a_worker_that_dies_every_time_is_a_crash_record(local_ray):
     for seed in (0, 2):  # the others ran on (the worker's death is seed 1's alone)
         assert not is_crash(by_seed[seed]), by_seed[seed]["reason"]
         assert json.dumps(by_seed[seed], allow_nan=False)  # a whole, JSON-ready record
+
+
+def test_a_file_law_is_shipped_to_workers_that_cannot_read_it(local_ray, tmp_path):
+    """A law of one's own from a file the workers cannot read (removed once the driver checked
+    it): each task carries the file's source, and its records are the pool's."""
+    path = tmp_path / "shipped_law.py"
+    path.write_text(
+        "from controllers import LawSpec, force_law, moment_law\n\n\n"
+        "def mixed(contacts, *, weight: float = 0.5):\n"
+        "    return force_law(contacts) + weight * moment_law(contacts)\n\n\n"
+        'SPEC = LawSpec("mixed", "eq. 3 + eq. 6 / 2", mixed)\n'
+    )
+    config = TrialConfig(law=f"{path}:SPEC", max_ticks=20)
+    on_pool = run_one(config, 0)
+    path.unlink()
+    records: list[dict] = []
+    run_trials_ray(config, [0], 1, records.append)
+    assert len(records) == 1 and records[0]["law"] == f"{path}:SPEC"
+    assert records[0]["outcome"] not in ("error", "unstable"), records[0]["reason"]
+    assert _without_wall(records) == _without_wall([on_pool])
 
 
 def _one_error_line(capsys) -> str:

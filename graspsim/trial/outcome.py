@@ -24,6 +24,8 @@ class Outcome(StrEnum):
     TIPPED = "tipped"
     TIMEOUT = "timeout"
     UNSTABLE = "unstable"
+    #: The control law raised (or returned unusable velocities): the reason is its message.
+    ERROR = "error"
 
 
 #: The outcomes in their reporting order (the summary's keys).

@@ -15,8 +15,13 @@ from graspsim.trial.outcome import Outcome
 
 def curvature_source(config: TrialConfig) -> str | None:
     """The record's ``curvature``: where the law's shape operators came from ("oracle" or
-    "estimated", ``TrialConfig.curvature``), None for a law that needs none."""
-    return config.curvature if LAW_SPECS[config.law].needs_curvature else None
+    "estimated", ``TrialConfig.curvature``), None for a law that needs none (or that cannot be
+    loaded in this process: the ``error`` record of a worker that lacks it)."""
+    try:
+        needs_curvature = LAW_SPECS[config.law].needs_curvature
+    except ValueError:  # controllers.registry.LawError
+        return None
+    return config.curvature if needs_curvature else None
 
 
 def oracle_curvature(config: TrialConfig) -> bool:
@@ -63,15 +68,23 @@ class TrialRecord:
     attempts: list[dict] = field(default_factory=list)
 
     @classmethod
-    def failed(cls, config: TrialConfig, seed: int, reason: str, wall_s: float) -> TrialRecord:
-        """The record of a trial that produced none (it raised, or its process died)."""
+    def failed(
+        cls,
+        config: TrialConfig,
+        seed: int,
+        reason: str,
+        wall_s: float,
+        outcome: Outcome = Outcome.UNSTABLE,
+    ) -> TrialRecord:
+        """The record of a trial that produced none (it raised, or its process died:
+        ``unstable``; its law could not be loaded in the worker: ``error``)."""
         nan = float("nan")
         return cls(
             seed=seed,
             object=config.object,
             contacts=config.contacts,
             law=config.law,
-            outcome=Outcome.UNSTABLE,
+            outcome=outcome,
             ticks=0,
             orientation_initial=nan,
             orientation_final=nan,

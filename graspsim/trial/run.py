@@ -24,6 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from controllers import LAW_SPECS
+from controllers.registry import LawRaised, guarded
 from graspsim.load_cell_noise import PerturbedLoadCellNoise
 from graspsim.model_files import variant_name
 from graspsim.scene import pad_friction
@@ -89,6 +90,12 @@ def _perturb_load_cells(robot: TrialRobot, config: TrialConfig, noise_rng) -> No
     )
 
 
+def _law_error(error: LawRaised) -> SynthesisResult:
+    """The end of a trial whose law raised: outcome error, its message the reason, the law's
+    calls (one per tick with a grasp) as the ticks."""
+    return SynthesisResult(Outcome.ERROR, error.calls, float("nan"), reason=str(error))
+
+
 def _run(
     config: TrialConfig,
     seed: int,
@@ -97,7 +104,9 @@ def _run(
     observers: Sequence[TrialObserver],
     wall: float,
 ) -> TrialRecord:
-    spec = LAW_SPECS[config.law]
+    # A law that raises ends the trial with outcome error (its message the reason), not the
+    # batch; a law of one's own is also held to finite (k, 3) velocities on every tick.
+    spec = guarded(LAW_SPECS[config.law], check_output=not LAW_SPECS.is_builtin(config.law))
     # The law's spec says with which parameters to run it on sensed contacts.
     law_params = {**spec.closed_loop_params, **config.law_params}
     synthesis = SynthesisResult(Outcome.UNSTABLE, 0, float("nan"))
@@ -114,9 +123,12 @@ def _run(
         else:
             if config.state_jitter:
                 robot.data.qpos[robot.robot.robot_qpos] += config.state_jitter
-            synthesis = synthesize(robot, spec, law_params, observers)
+            try:
+                synthesis = synthesize(robot, spec, law_params, observers)
+            except LawRaised as error:
+                synthesis = _law_error(error)
     attempts: list[dict] = []
-    if config.regrasps and not preparation.start_failure:
+    if config.regrasps and not preparation.start_failure and synthesis.outcome != Outcome.ERROR:
         first = Attempt(
             str(synthesis.outcome),
             synthesis.ticks,
@@ -125,10 +137,20 @@ def _run(
             synthesis.reason,
             approach=preparation.pregrasp.approach.tolist() if preparation.pregrasp else [],
         )
-        synthesis, tried, orientation_initial, initial_contacts = regrasp(
-            robot, placement_rng, spec, law_params, observers, synthesis, first, initial_contacts
-        )
-        attempts = [attempt.to_json() for attempt in tried]
+        try:
+            synthesis, tried, orientation_initial, initial_contacts = regrasp(
+                robot,
+                placement_rng,
+                spec,
+                law_params,
+                observers,
+                synthesis,
+                first,
+                initial_contacts,
+            )
+            attempts = [attempt.to_json() for attempt in tried]
+        except LawRaised as error:
+            synthesis = _law_error(error)
     history = synthesis.history
     last = {key: (values[-1] if values else float("nan")) for key, values in history.items()}
     orientation_final = robot.orientation()
