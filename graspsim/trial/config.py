@@ -19,13 +19,11 @@ Convergence: the SENSED |f| < ``f_tolerance`` and |m| < ``m_tolerance`` (positio
 
 from __future__ import annotations
 
-import inspect
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers import LAW_SPECS, LAWS
+from controllers import LAW_SPECS
 from graspsim.grasp_contacts import FINGER_GROUPS
 from graspsim.model_files import is_variant, object_spec
 from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
@@ -80,32 +78,11 @@ def scene_object(config: TrialConfig) -> str:
 
 
 def check_law_params(law: str, params: dict) -> None:
-    """ValueError unless ``params`` are keyword parameters of ``law``'s function, each of the
-    type of its default (a trial would otherwise fail on its first tick)."""
-    accepted = {
-        p.name: p.default
-        for p in inspect.signature(LAW_SPECS[law].law).parameters.values()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
-    }
-    for name, value in params.items():
-        if name not in accepted:
-            raise ValueError(
-                f"law_params: the {law} law takes {', '.join(accepted) or 'no parameters'}, "
-                f"not {name!r}"
-            )
-        default = accepted[name]
-        if isinstance(default, bool):
-            fits = isinstance(value, bool)
-        elif isinstance(default, int | float):
-            fits = isinstance(value, int | float) and not isinstance(value, bool)
-            fits = fits and math.isfinite(value)
-        else:
-            fits = True
-        if not fits:
-            raise ValueError(
-                f"law_params: {name} of the {law} law must be like its default {default!r}, "
-                f"got {value!r}"
-            )
+    """ValueError unless ``law`` loads and ``params`` are keyword parameters of its function, each
+    of the type of its default (a trial would otherwise fail on its first tick); a law of one's
+    own must also return finite velocities tangent to the contacts on a few test contact sets
+    (:meth:`controllers.registry.LawRegistry.check`, the one owner of these checks)."""
+    LAW_SPECS.check(law, params)
 
 
 @dataclass(frozen=True)
@@ -114,6 +91,8 @@ class TrialConfig:
 
     object: str = "towel_roll"
     contacts: int = 2
+    #: The grasp control law: a built-in or installed law's name, or a reference to one's own,
+    #: ``module:NAME`` or ``path/to/file.py:NAME`` (controllers/registry.py).
     law: str = "approx_null_space"
     law_params: dict = field(default_factory=dict)
     #: Where a law that needs curvature (eq. 7, ``LawSpec.needs_curvature``) gets its shape
@@ -128,9 +107,12 @@ class TrialConfig:
     #: ``min_force_setpoint`` (N) while it is above ``balance_high``, rising linearly to
     #: ``force_setpoint`` as it falls to ``balance_low`` (``min_force_setpoint >=
     #: force_setpoint``: every contact at ``force_setpoint`` throughout, the paper's).
-    min_force_setpoint: float = 0.2
-    balance_high: float = 0.3
-    balance_low: float = 0.1
+    min_force_setpoint: float = 0.15
+    balance_high: float = 0.15
+    balance_low: float = 0.05
+    #: A tracked contact that senses nothing moves back in along its last normal at the
+    #: admittance speed of this setpoint (N), ``k_a`` times it.
+    reapproach_setpoint: float = 1.0
     #: The normal admittance's integral time ``T_i`` (s): ``v_n = k_a (e + ∫e dt / T_i)``, a
     #: PI force loop (graspsim/trial/force_schedule.py ForceIntegral); 0: proportional only.
     force_integral_time: float = 0.0
@@ -212,8 +194,8 @@ class TrialConfig:
         self._check_object()
         if self.contacts not in FINGER_GROUPS:
             raise ValueError(f"contacts must be 2 or 3, got {self.contacts!r}")
-        if self.law not in LAWS:
-            raise ValueError(f"unknown law {self.law!r} (known: {', '.join(sorted(LAWS))})")
+        # A name, or a reference to a law of one's own kept with a file's absolute path.
+        object.__setattr__(self, "law", LAW_SPECS.canonical(self.law))
         if not isinstance(self.law_params, dict):
             raise ValueError(f"law_params must be a dict, got {self.law_params!r}")
         check_law_params(self.law, self.law_params)
@@ -231,6 +213,7 @@ class TrialConfig:
             "arm_normal_weight",
             "opening_room",
             "force_integral_time",
+            "reapproach_setpoint",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):

@@ -31,8 +31,8 @@ import numpy as np
 
 from graspsim.contact_sensing import SensedContacts
 
-#: Largest growth of the effective setpoint per control tick (a factor): from 0.2 N to 1 N in
-#: 33 ticks (0.66 s at 50 Hz).
+#: Largest growth of the effective setpoint per control tick (a factor): from 0.15 N to 1 N in
+#: 39 ticks (0.8 s at 50 Hz).
 RISE = 1.05
 
 

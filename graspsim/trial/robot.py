@@ -200,10 +200,9 @@ class TrialRobot:
         normals = memory.normals[tracked]
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
         if squeeze is None:
-            # A lost contact goes back in at the nominal setpoint's speed, however light the
-            # schedule keeps the touching ones.
+            # A lost contact goes back in at the speed of ``reapproach_setpoint``.
             active = sensed.active[tracked]
-            setpoints = np.where(active, self.schedule.effective, cfg.force_setpoint)
+            setpoints = np.where(active, self.schedule.effective, cfg.reapproach_setpoint)
             error = np.zeros(len(FINGERS))
             error[tracked] = pressing - setpoints
             integral = self.force_integral.update(error, sensed.active)[tracked]
