@@ -120,7 +120,7 @@ class TrialConfig:
     admittance_weight: float = 1000.0
     #: The weight of the arm's share of the contacts' normal speeds (``ArmNormalTask``): the
     #: fingers regulate the force, the arm carries the hand tangentially (0: off).
-    arm_normal_weight: float = 10.0
+    arm_normal_weight: float = 1.0
     #: The servo setpoints' velocity lead ``q_target + ℓ q̇`` (TrialRobot.step), on "all" joints,
     #: on the "arm" only (the fingers, which regulate the normal force, get none) or "none".
     servo_lead: str = "none"
