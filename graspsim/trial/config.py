@@ -37,7 +37,7 @@ from graspsim.user_objects import (
 #: Sources of the shape operators for a law that needs curvature (``TrialConfig.curvature``).
 CURVATURE_SOURCES = ("oracle", "estimated")
 #: Where the servo setpoints lead by the velocity (``TrialConfig.servo_lead``).
-SERVO_LEADS = ("all", "arm", "none")
+SERVO_LEADS = ("all", "arm", "none", "tangential")
 #: Slowest control rate accepted (Hz).
 MIN_CONTROL_HZ = 1.0
 
@@ -122,7 +122,9 @@ class TrialConfig:
     #: fingers regulate the force, the arm carries the hand tangentially (0: off).
     arm_normal_weight: float = 1.0
     #: The servo setpoints' velocity lead ``q_target + ℓ q̇`` (TrialRobot.step), on "all" joints,
-    #: on the "arm" only (the fingers, which regulate the normal force, get none) or "none".
+    #: on the "arm" only (the fingers, which regulate the normal force, get none), "none", or
+    #: "tangential": on every joint, by the motion the tick makes without the normal
+    #: admittance's targets (no lead along the normals, the law's sliding fed forward).
     servo_lead: str = "none"
     #: Two contacts: the placement keeps a pre-grasp only if every previewed pad meets the object
     #: at an inner angle of at least this (rad), so that each finger can open to regulate its

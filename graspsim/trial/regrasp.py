@@ -227,6 +227,7 @@ def move(robot: TrialRobot, goal: np.ndarray, seconds: float) -> tuple[Stop | No
             remaining[list(locked)] = 0.0
         if remaining.max() < MOVE_TOLERANCE:
             robot.q_velocity = np.zeros_like(robot.q_velocity)
+            robot.lead_velocity = np.zeros_like(robot.q_velocity)
             return None, ticks, True
     return None, ticks, False
 

@@ -8,6 +8,7 @@ object: :meth:`TrialRobot.track` (a hybrid force-position tick) or :meth:`TrialR
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import lru_cache
 
 import mujoco
@@ -29,6 +30,7 @@ from graspsim.qp.limits import (
     VelocityLimit,
     avoidance_for_scene,
 )
+from graspsim.qp.solver import assemble
 from graspsim.qp.tasks import (
     ArmNormalTask,
     ContactTrackingTask,
@@ -101,6 +103,9 @@ class TrialRobot:
             model.actuator_gainprm[:, 0]
         )
         self._build_hybrid_layer()
+        #: The tangential lead: the setpoints lead by the motion the tick would make without the
+        #: normal admittance's targets (section 1.2.1 of docs/design.md), not by the force loop's.
+        self.tangential_lead = config.servo_lead == "tangential"
         if config.servo_lead == "none":
             self.servo_lead[:] = 0.0
         elif config.servo_lead == "arm":
@@ -154,6 +159,7 @@ class TrialRobot:
         self.damping = DampingTask()
         self.q_target = np.zeros(n)
         self.q_velocity = np.zeros(n)
+        self.lead_velocity = np.zeros(n)
         self.setpoint = np.zeros(n)
         self.qp_path = "unconstrained"
         self.avoidance_rows = 0
@@ -167,6 +173,7 @@ class TrialRobot:
         self.q_target[self.arm_vars] = arm
         self.q_target[self.spread_var] = spread
         self.q_velocity = np.zeros_like(self.q_target)
+        self.lead_velocity = np.zeros_like(self.q_target)
         self.data.ctrl[:] = self.q_target
         self.posture.nominal = np.asarray(arm, dtype=float).copy()
 
@@ -218,9 +225,10 @@ class TrialRobot:
             velocities = velocities + carry
             speeds = speeds + normals @ carry
         kappa = memory.curvature_along(tracked, tangential[tracked])
+        admittance = NormalAdmittanceTask(frames, normals, speeds, weight=cfg.admittance_weight)
         tasks = [
             ContactTrackingTask(frames, velocities, normals, kappa, self.sensor.radius),
-            NormalAdmittanceTask(frames, normals, speeds, weight=cfg.admittance_weight),
+            admittance,
             PadRollingTask(frames, memory.positions[tracked], cfg.pad_roll_gain, cfg.pad_dead_band),
             self.posture,
             JointVelocityTask(self._joint_targets(memory)),
@@ -228,7 +236,7 @@ class TrialRobot:
         ]
         if cfg.arm_normal_weight > 0:
             tasks.append(ArmNormalTask(frames, normals, self.arm_vars, cfg.arm_normal_weight))
-        self._solve(tasks)
+        self._solve(tasks, admittance)
 
     def close_step(self, closing: np.ndarray) -> None:
         """One tick of whole-hand-aware closing: the closing fingers' inner joints are asked for
@@ -256,11 +264,19 @@ class TrialRobot:
             self.q_target[inner] + step, self.joint_limit.upper[inner]
         )
 
-    def _solve(self, tasks: list) -> None:
-        solution = self.solver.solve(self.configuration, tasks, self.limits)
+    def _solve(self, tasks: list, admittance: NormalAdmittanceTask | None = None) -> None:
+        problem = assemble(self.configuration, tasks, self.limits)
+        solution = self.solver.solve_problem(problem)
         self.q_target += solution.x * self.dt
         self.joint_limit.clip(self.q_target)
         self.q_velocity = solution.x
+        self.lead_velocity = solution.x
+        if admittance is not None and self.tangential_lead:
+            # The same QP with the admittance's targets at 0 (its rows kept: the normals held
+            # still): only the linear term changes, c = −Σ w Jᵀ t, by + w J_nᵀ v_n.
+            rows = admittance.residual(self.configuration)
+            linear = problem.linear + rows.weight * (rows.jacobian.T @ rows.target)
+            self.lead_velocity = self.solver.solve_problem(replace(problem, linear=linear)).x
         self.qp_path = solution.path
         self.avoidance_rows = solution.active_rows
 
@@ -290,7 +306,7 @@ class TrialRobot:
         # Velocity feed-forward through the setpoint: a PD servo tracking a ramp lags by
         # (kv + damping) / kp times the speed; leading the setpoint by that much removes the lag.
         setpoint = np.clip(
-            self.q_target + self.servo_lead * self.q_velocity,
+            self.q_target + self.servo_lead * self.lead_velocity,
             self.joint_limit.lower,
             self.joint_limit.upper,
         )
