@@ -391,7 +391,7 @@ def measure_stiffness(
     (:data:`HOLD_TICKS` each, the last :data:`AVERAGE_TICKS` averaged): a
     :class:`ContactStiffness` per contact active on both; empty when the trial did not start
     or stopped. ``config``: default a held towel roll, two contacts, TrialConfig's defaults."""
-    config = config or TrialConfig(hold_object=True)
+    config = config or TrialConfig(hold_object=True, force_loop="scheduled")
     started = held_robot(fixed_setpoint_config(config, setpoints[0]), seed)
     if started is None:
         return []
@@ -466,7 +466,7 @@ def step_response(
     ``low`` for :data:`PRE_STEP_TICKS`, then at ``high`` for :data:`STEP_TICKS`; one
     :class:`StepResponse` per contact active throughout. ``config``: default a held towel roll
     without servo lead (``servo_lead="none"``), two contacts, TrialConfig's other defaults."""
-    config = config or TrialConfig(hold_object=True, servo_lead="none")
+    config = config or TrialConfig(hold_object=True, force_loop="scheduled", servo_lead="none")
     started = held_robot(fixed_setpoint_config(config, low), seed)
     if started is None:
         return []
@@ -517,7 +517,7 @@ def period2_run(
     """Hold trial ``seed``'s contacts at ``setpoint`` with ``servo_lead`` and admittance gain
     ``gain`` (m/s/N), law off (:class:`Period2Run`); None when the trial did not start.
     ``config``: default a held towel roll, two contacts, TrialConfig's other defaults."""
-    config = config or TrialConfig(hold_object=True)
+    config = config or TrialConfig(hold_object=True, force_loop="scheduled")
     config = replace(
         fixed_setpoint_config(config, setpoint), servo_lead=servo_lead, admittance_gain=gain
     )
@@ -679,7 +679,7 @@ def loop_comparison(
     its isolated step response without servo lead (:func:`step_response`), compared
     (:func:`compare_loop`); ``config`` default a held towel roll, TrialConfig's defaults (pass
     :func:`proportional` of it for the paper's first-order loop)."""
-    config = config or TrialConfig(hold_object=True)
+    config = config or TrialConfig(hold_object=True, force_loop="scheduled")
     stiffness = stiffness or measure_stiffness(seed, config=config)
     steps = step_response(seed, config=replace(config, servo_lead="none"))
     dt = 1.0 / config.control_hz
@@ -831,7 +831,7 @@ def plant_study(
     response (:func:`measure_stiffness`, :func:`step_response`, :func:`compare_loop`), the
     period-2 runs at each servo lead and ``k_a`` times each of ``gain_factors``
     (:func:`period2_run`), and the free object's tipping moment (:func:`tipping_parts`)."""
-    config = config or TrialConfig(hold_object=True)
+    config = config or TrialConfig(hold_object=True, force_loop="scheduled")
     dt = 1.0 / config.control_hz
     stiffness, loops, default_loops, period2, tipping = [], [], [], [], []
     for seed in seeds:

@@ -25,10 +25,6 @@ from graspsim.user_objects import load_object_mjcf
 #: Arm pose the scene starts in: elbow bent, hand above the table, palm facing down and forward.
 HOME_ARM_QPOS = np.array([0.0, 0.6, 0.0, 1.9, 0.0, 0.5, 0.0])
 OBJECT_HOLD = "object_hold"
-#: The hold weld's solver reference (time constant s, damping ratio): twice the 2 ms physics step,
-#: the stiffest MuJoCo integrates stably (its default, 0.02 s, let a held towel roll give 0.9 mm
-#: under 1 N and rock 0.29° under 0.1 N·m; this one 0.38 mm and 0.05°, docs/design.md section 8).
-OBJECT_HOLD_SOLREF = (0.004, 1.0)
 
 
 @dataclass(frozen=True)
@@ -163,7 +159,6 @@ def _compose(config: SceneConfig) -> mujoco.MjModel:
         objtype=mujoco.mjtObj.mjOBJ_BODY,
         name1=obj.name,
         name2="world",
-        solref=list(OBJECT_HOLD_SOLREF),
     )
     return spec.compile()
 

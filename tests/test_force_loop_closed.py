@@ -1,9 +1,10 @@
 """The force loop in the closed loop (docs/design.md 1.2.1): statistics over several seeds, none
 on one seed's path.
 
-- A held, sliding contact shows no period-2 (25 Hz) oscillation: the period-2 amplitude of the
-  fingers' sensed normal forces over the ticks they slide stays under stated bounds over several
-  seeds (with the servo lead on every joint it does not).
+- A held, sliding contact under the scheduled loop (``force_loop="scheduled"``) shows no
+  period-2 (25 Hz) oscillation: the period-2 amplitude of the fingers' sensed normal forces over
+  the ticks they slide stays under stated bounds over several seeds (with the servo lead on
+  every joint it does not).
 - Free towel rolls from rim-straddling starts (one pad on the top face, the other low on the
   side: the starts that used to knock the roll over) converge upright in most trials.
 """
@@ -43,7 +44,7 @@ def _sliding_forces(trace: list[dict], finger: int) -> np.ndarray:
 
 
 def test_a_held_sliding_contact_has_no_period_2_oscillation():
-    config = TrialConfig(max_ticks=SLIDING_TICKS, validate=False)
+    config = TrialConfig(max_ticks=SLIDING_TICKS, validate=False, force_loop="scheduled")
     amplitudes = []
     for seed in SLIDING_SEEDS:
         record = run_trial(config, seed)

@@ -14,6 +14,8 @@ from graspsim.contact_sensing import SensedContacts
 from graspsim.trial import TrialConfig
 from graspsim.trial.force_schedule import tipping_moment
 
+#: The loop under test: the scheduled force loop (the free-standing object's), on held rolls.
+SCHEDULED = TrialConfig(force_loop="scheduled").force_loop_settings()
 #: The seeds of the simulated tests: six placements of the held towel roll, two contacts.
 SEEDS = (0, 1, 2, 3, 4, 5)
 
@@ -129,7 +131,7 @@ def test_period2_table_counts_limit_cycles():
 def plant() -> tuple[list, list]:
     """Each seed's chain (setpoints 0.7 and 1.3 N) and its proportional loop's step response
     (0.5 → 1.0 N, servo_lead none, the integral term off), TrialConfig's other defaults."""
-    config = fp.proportional(TrialConfig(hold_object=True))
+    config = fp.proportional(TrialConfig(hold_object=True, force_loop="scheduled"))
     chains = [fp.measure_stiffness(seed, config=config) for seed in SEEDS]
     loops = [fp.loop_comparison(s, config, c) for s, c in zip(SEEDS, chains, strict=True) if c]
     return chains, [loop for loop in loops if loop is not None]
@@ -163,13 +165,13 @@ def test_the_elements_add_up_to_the_commanded_motion(plant):
     assert worst < 0.05, worst
 
 
-def test_default_force_loop_has_no_period2_component_on_a_held_contact():
-    """With TrialConfig's servo_lead and admittance gain (and its other defaults), a contact
+def test_scheduled_force_loop_has_no_period2_component_on_a_held_contact():
+    """With the scheduled loop's servo lead and the default admittance gain, a contact
     held at 1 N has no period-2 (25 Hz) component above 0.03 N on any of the seeds: measured
     2.0-3.3 mN on seeds 0-15 (the cells' noise floor: 0.61 × their 3 mN σ), against 0.1 N and
     more in the limit cycles that a servo lead or 4 × k_a bring (experiments/force_loop.py)."""
     runs = [
-        fp.period2_run(seed, TrialConfig.servo_lead, TrialConfig.admittance_gain) for seed in SEEDS
+        fp.period2_run(seed, SCHEDULED.servo_lead, TrialConfig.admittance_gain) for seed in SEEDS
     ]
     runs = [run for run in runs if run is not None]
     assert len(runs) >= len(SEEDS) - 1

@@ -197,17 +197,15 @@ def _sliding_pairs(record):
     return [(trace[k - 1], trace[k]) for k in range(SETTLE_TICKS + 1, len(trace))]
 
 
-def _true_normal_forces(record) -> tuple[np.ndarray, np.ndarray]:
-    """True normal force of every finger the controller used, at the instant it was sensed, and
-    the setpoint the force loop regulated it to on that tick (the trace's ``force_setpoint``)."""
-    forces, setpoints = [], []
+def _true_normal_forces(record):
+    """True normal force of every finger the controller used, at the instant it was sensed."""
+    forces = []
     for previous, current in _sliding_pairs(record):
         for i in np.flatnonzero(current["sensed_active"]):
             touching = previous["true_touching"][i]
             normal = previous["true_forces"][i] @ previous["true_normals"][i]
             forces.append(abs(normal) if touching else 0.0)
-            setpoints.append(current["force_setpoint"])
-    return np.array(forces), np.array(setpoints)
+    return np.array(forces)
 
 
 #: The sliding checks need a long slide: the far starts slide 250-420 ticks (2 contacts) and
@@ -222,38 +220,32 @@ def _sliding_ticks(record) -> int:
     return ticks
 
 
-def test_sliding_pads_press_lightly_and_stay_in_contact(converging_record, three_contact_record):
-    """The force loop's schedule (docs/design.md 1.2.1) keeps the sliding pads light: 0.15 N
-    while the grasp is unbalanced, up to 1 N as it balances. Measured (2026-12-22, the far starts
-    of this machine, 2 contacts seed 3 / 3 contacts seed 16; 991 / 1479 samples): median true
-    normal force 0.45 / 0.31 N, 97 / 99 % of the samples between 0.05 N and 1 N; against each
-    tick's scheduled setpoint the median ratio is 2.4 / 1.4 and only 33 / 56 % are within ±50 %
-    (the issue's target of 95 % is not met: where a finger sits at its opening limit the arm
-    alone regulates two coupled contacts, which alternate). The bounds: the median below 0.8 N
-    (the landed loop's 1 N setpoint gave 0.95-0.97) and above the 0.1 N contact threshold, and
-    at least 80 % of the samples in the band, 17 points below the measurements; a broken
-    admittance (a sign error drives the force to 0 or the cap within a few ticks) gives a share
-    near 0. The sample floor, ``contacts − 0.5`` per sliding tick, as before."""
+def test_normal_force_stays_near_setpoint_while_sliding(converging_record, three_contact_record):
+    """Setpoint 1 N. Measured (2026-12-15) on the far starts (2 contacts seeds 3, 8, 12, 14 /
+    3 contacts seeds 16, 8, 3, 10): 1.9-2.6 / 2.7-2.8 samples per sliding tick, median
+    0.95-0.97 / 0.93-0.98 N, 92-99.6 % / 86-94 % within ±50 %. The 0.8 floor sits 6 points or
+    more below every measurement (more than 70 samples) and far above what a broken admittance
+    gives (a sign error drives the force to 0 or the cap within a few ticks: a share near 0);
+    the sample floor, ``contacts − 0.5`` per sliding tick, sits 0.4 / 0.2 below the measured
+    rates (a finger lost for a quarter of the slide would cross it). Per sliding tick rather
+    than a count: which far start converges first, and how long it slides, differs between
+    machines. The issue's target of 98 % is not met."""
     for record in (converging_record[1], three_contact_record):
-        forces, _ = _true_normal_forces(record)
+        forces = _true_normal_forces(record)
         assert len(forces) >= (record.contacts - 0.5) * _sliding_ticks(record)
-        assert 0.1 < np.median(forces) < 0.8
-        assert np.mean((forces > 0.05) & (forces < 1.0)) >= 0.8
+        assert np.median(forces) == pytest.approx(1.0, abs=0.15)
+        assert np.mean(np.abs(forces - 1.0) <= 0.5) >= 0.8
 
 
 def test_true_tangential_displacement_follows_the_command(converging_record, three_contact_record):
-    """Median over sliding ticks of the true contacts' displacement against the command: its
-    magnitude ratio and its direction error. Measured (2026-12-22, the far starts of this machine,
-    2 contacts seed 3 / 3 contacts seed 16): 570 / 756 samples over 613 / 569 sliding ticks,
-    ratio 0.62 / 0.68, direction 13.4° / 16.6°. Worse than the landed loop's (1 N throughout:
-    0.95 / 0.90, 4.5° / 4.9°; with the force schedule off, ``min_force_setpoint=1``, the same
-    seeds give 0.87 / 0.85, 4.7° / 5.5°): at the schedule's 0.15 N floor the pads' contacts
-    make and break where the arm alone regulates them, and a light pad slips less far than it
-    is asked (docs/results.md, "The object standing free"; the issue's target of 20 % / 15° is
-    not met). The bounds: at least 0.9 samples per sliding tick (a third of a contact lost over
-    the slide would cross it), a ratio above 0.45 and a direction error below 25°, which a
-    broken tracking does not reach (a wrong sign: 180°; no tracking: a ratio near 0). The
-    ``1 + Rκ`` factor itself is checked in tests/test_qp_tasks_and_limits.py."""
+    """Median over sliding ticks: magnitude within 20 %, direction within 15°. Measured
+    (2026-12-15, the far starts of the test above): 1.5-2.1 / 1.5-1.8 samples per sliding tick,
+    ratio 0.94-0.98 / 0.83-0.92, direction 1.9-4.5° / 3.5-10.1° (2 / 3 contacts), collision
+    rows active or not (seeds 3 and 16, the ones this machine uses: 0.95 / 0.90 and 4.5° /
+    4.9°). The bounds sit 2.8 points and 4.9° or more beyond the measurements and well inside what
+    a broken tracking gives (a wrong sign: direction 180°; the 1 + Rκ pad correction is worth
+    24 % on the roll, R = 12 mm, κ = 1/50 mm, so without it the ratios would fall to about
+    0.77 / 0.73; tests/test_qp_tasks_and_limits.py checks the factor itself)."""
     for record in (converging_record[1], three_contact_record):
         ratios, angles = [], []
         for previous, current in _sliding_pairs(record):
@@ -269,6 +261,6 @@ def test_true_tangential_displacement_follows_the_command(converging_record, thr
                 ratios.append(np.linalg.norm(step) / np.linalg.norm(command[i]))
                 cosine = step @ command[i] / (np.linalg.norm(step) * np.linalg.norm(command[i]))
                 angles.append(np.degrees(np.arccos(np.clip(cosine, -1.0, 1.0))))
-        assert len(ratios) >= 0.9 * _sliding_ticks(record)
-        assert np.median(ratios) > 0.45
-        assert np.median(angles) < 25.0
+        assert len(ratios) >= _sliding_ticks(record)
+        assert np.median(ratios) == pytest.approx(1.0, abs=0.2)
+        assert np.median(angles) < 15.0

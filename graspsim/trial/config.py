@@ -38,6 +38,30 @@ from graspsim.user_objects import (
 CURVATURE_SOURCES = ("oracle", "estimated")
 #: Where the servo setpoints lead by the velocity (``TrialConfig.servo_lead``).
 SERVO_LEADS = ("all", "arm", "none", "tangential")
+#: The force loops (``TrialConfig.force_loop``).
+FORCE_LOOPS = ("auto", "scheduled", "paper")
+
+
+@dataclass(frozen=True)
+class ForceLoop:
+    """A force loop's settings (docs/design.md 1.2.1): the schedule's floor (N; at
+    ``force_setpoint`` the schedule is off), the admittance's and the arm-normal task's weights,
+    and where the servos lead (``SERVO_LEADS``)."""
+
+    name: str
+    min_force_setpoint: float | None
+    admittance_weight: float
+    arm_normal_weight: float
+    servo_lead: str
+
+
+#: The presets: "scheduled", designed on free towel rolls (docs/results.md, "The object standing
+#: free"), and "paper", the loop the held experiments' figures and references were measured with
+#: (its floor None: the trial's ``force_setpoint``, so no schedule).
+FORCE_LOOP_PRESETS = {
+    "scheduled": ForceLoop("scheduled", 0.15, 1000.0, 1.0, "none"),
+    "paper": ForceLoop("paper", None, 10.0, 0.0, "all"),
+}
 #: Slowest control rate accepted (Hz).
 MIN_CONTROL_HZ = 1.0
 
@@ -102,30 +126,39 @@ class TrialConfig:
     control_hz: float = 50.0
     max_ticks: int = 3000
     force_setpoint: float = 1.0
-    #: The force loop (docs/design.md, "The force loop"; graspsim/trial/force_schedule.py): the
-    #: setpoint scheduled on the grasp's balance ``max(|f|, |m|)`` of the sensed residuals,
-    #: ``min_force_setpoint`` (N) while it is above ``balance_high``, rising linearly to
+    #: The force loop (docs/design.md 1.2.1), a preset of the four fields below it that are
+    #: None: "scheduled" (designed for the object standing free: the setpoint scheduled on the
+    #: grasp's balance, force first, no servo lead, the arm-normal task), "paper" (the loop the
+    #: paper's held experiments were measured with: every contact at ``force_setpoint``,
+    #: admittance weight 10, the servo lead on every joint), or "auto": "scheduled" when the
+    #: object stands free (``hold_object=False``), "paper" when it is held.
+    force_loop: str = "auto"
+    #: The schedule (graspsim/trial/force_schedule.py): ``min_force_setpoint`` (N) while the
+    #: sensed balance ``max(|f|, |m|)`` is above ``balance_high``, rising linearly to
     #: ``force_setpoint`` as it falls to ``balance_low`` (``min_force_setpoint >=
     #: force_setpoint``: every contact at ``force_setpoint`` throughout, the paper's).
-    min_force_setpoint: float = 0.15
+    #: None: the force loop's (0.15 N scheduled, ``force_setpoint`` paper).
+    min_force_setpoint: float | None = None
     balance_high: float = 0.15
     balance_low: float = 0.05
+    #: The normal admittance's weight relative to contact tracking (weight 1); None: the force
+    #: loop's (1000 scheduled: force first; 10 paper).
+    admittance_weight: float | None = None
+    #: The weight of the arm's share of the contacts' normal speeds (``ArmNormalTask``: the
+    #: fingers regulate the force, the arm carries the hand tangentially; 0: off); None: the
+    #: force loop's (1 scheduled, 0 paper).
+    arm_normal_weight: float | None = None
+    #: The servo setpoints' velocity lead ``q_target + ℓ q̇`` (TrialRobot.step), on "all" joints,
+    #: on the "arm" only (the fingers, which regulate the normal force, get none), "none", or
+    #: "tangential": on every joint, by the motion the tick makes without the normal
+    #: admittance's targets; None: the force loop's ("none" scheduled, "all" paper).
+    servo_lead: str | None = None
     #: A tracked contact that senses nothing moves back in along its last normal at the
     #: admittance speed of this setpoint (N), ``k_a`` times it.
     reapproach_setpoint: float = 1.0
     #: The normal admittance's integral time ``T_i`` (s): ``v_n = k_a (e + ∫e dt / T_i)``, a
     #: PI force loop (graspsim/trial/force_schedule.py ForceIntegral); 0: proportional only.
     force_integral_time: float = 0.0
-    #: The normal admittance's weight relative to contact tracking (weight 1): force first.
-    admittance_weight: float = 1000.0
-    #: The weight of the arm's share of the contacts' normal speeds (``ArmNormalTask``): the
-    #: fingers regulate the force, the arm carries the hand tangentially (0: off).
-    arm_normal_weight: float = 1.0
-    #: The servo setpoints' velocity lead ``q_target + ℓ q̇`` (TrialRobot.step), on "all" joints,
-    #: on the "arm" only (the fingers, which regulate the normal force, get none), "none", or
-    #: "tangential": on every joint, by the motion the tick makes without the normal
-    #: admittance's targets (no lead along the normals, the law's sliding fed forward).
-    servo_lead: str = "none"
     #: Two contacts: the placement keeps a pre-grasp only if every previewed pad meets the object
     #: at an inner angle of at least this (rad), so that each finger can open to regulate its
     #: contact (graspsim/pregrasp.py); 0: any.
@@ -210,6 +243,10 @@ class TrialConfig:
                 f"need 0 <= balance_low < balance_high, got {self.balance_low!r}, "
                 f"{self.balance_high!r}"
             )
+        if self.force_loop not in FORCE_LOOPS:
+            raise ValueError(
+                f"force_loop must be one of {', '.join(FORCE_LOOPS)}, got {self.force_loop!r}"
+            )
         for name in (
             "admittance_weight",
             "arm_normal_weight",
@@ -218,9 +255,11 @@ class TrialConfig:
             "reapproach_setpoint",
         ):
             value = getattr(self, name)
+            if value is None:
+                continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if self.servo_lead not in SERVO_LEADS:
+        if self.servo_lead is not None and self.servo_lead not in SERVO_LEADS:
             raise ValueError(
                 f"servo_lead must be one of {', '.join(SERVO_LEADS)}, got {self.servo_lead!r}"
             )
@@ -232,6 +271,8 @@ class TrialConfig:
             "speed_cap",
         ):
             value = getattr(self, name)
+            if value is None and name == "min_force_setpoint":
+                continue
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         substeps(self.control_hz)  # the rate must divide the physics step
@@ -246,6 +287,27 @@ class TrialConfig:
         ):
             raise ValueError(f"regrasps must be a whole number >= 0, got {self.regrasps!r}")
         self._check_perturbations()
+
+    def force_loop_settings(self) -> ForceLoop:
+        """The force loop's settings: each of :class:`ForceLoop`'s fields as given, or the
+        preset's of :attr:`force_loop` ("auto": "scheduled" free, "paper" held) where None."""
+        name = self.force_loop
+        if name == "auto":
+            name = "paper" if self.hold_object else "scheduled"
+        preset = FORCE_LOOP_PRESETS[name]
+        given = {
+            "min_force_setpoint": self.min_force_setpoint,
+            "admittance_weight": self.admittance_weight,
+            "arm_normal_weight": self.arm_normal_weight,
+            "servo_lead": self.servo_lead,
+        }
+        values = {
+            key: (value if value is not None else getattr(preset, key))
+            for key, value in given.items()
+        }
+        if values["min_force_setpoint"] is None:  # the paper's: no schedule
+            values["min_force_setpoint"] = self.force_setpoint
+        return ForceLoop(name=name, **values)
 
     def object_options(self) -> ObjectOptions:
         """The ``object_*`` fields as :class:`graspsim.user_objects.ObjectOptions`."""

@@ -105,10 +105,11 @@ class TrialRobot:
         self._build_hybrid_layer()
         #: The tangential lead: the setpoints lead by the motion the tick would make without the
         #: normal admittance's targets (section 1.2.1 of docs/design.md), not by the force loop's.
-        self.tangential_lead = config.servo_lead == "tangential"
-        if config.servo_lead == "none":
+        self.loop = config.force_loop_settings()
+        self.tangential_lead = self.loop.servo_lead == "tangential"
+        if self.loop.servo_lead == "none":
             self.servo_lead[:] = 0.0
-        elif config.servo_lead == "arm":
+        elif self.loop.servo_lead == "arm":
             arm = np.zeros(len(self.servo_lead), dtype=bool)
             arm[self.arm_vars] = True
             self.servo_lead[~arm] = 0.0
@@ -123,7 +124,7 @@ class TrialRobot:
         """The balance-scheduled setpoint of an attempt (graspsim/trial/force_schedule.py)."""
         cfg = self.config
         return ForceSchedule(
-            cfg.force_setpoint, cfg.min_force_setpoint, cfg.balance_high, cfg.balance_low
+            cfg.force_setpoint, self.loop.min_force_setpoint, cfg.balance_high, cfg.balance_low
         )
 
     def _build_hybrid_layer(self) -> None:
@@ -225,7 +226,8 @@ class TrialRobot:
             velocities = velocities + carry
             speeds = speeds + normals @ carry
         kappa = memory.curvature_along(tracked, tangential[tracked])
-        admittance = NormalAdmittanceTask(frames, normals, speeds, weight=cfg.admittance_weight)
+        loop = self.loop
+        admittance = NormalAdmittanceTask(frames, normals, speeds, weight=loop.admittance_weight)
         tasks = [
             ContactTrackingTask(frames, velocities, normals, kappa, self.sensor.radius),
             admittance,
@@ -234,8 +236,8 @@ class TrialRobot:
             JointVelocityTask(self._joint_targets(memory)),
             self.damping,
         ]
-        if cfg.arm_normal_weight > 0:
-            tasks.append(ArmNormalTask(frames, normals, self.arm_vars, cfg.arm_normal_weight))
+        if loop.arm_normal_weight > 0:
+            tasks.append(ArmNormalTask(frames, normals, self.arm_vars, loop.arm_normal_weight))
         self._solve(tasks, admittance)
 
     def close_step(self, closing: np.ndarray) -> None:
