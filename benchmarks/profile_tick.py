@@ -33,6 +33,7 @@ FUNCTIONS = (
     ("graspsim.qp.tasks.contact_tracking", "ContactTrackingTask.residual", 2),
     ("graspsim.qp.tasks.normal_admittance", "NormalAdmittanceTask.residual", 2),
     ("graspsim.qp.tasks.pad_rolling", "PadRollingTask.residual", 2),
+    ("graspsim.qp.tasks.arm_normal", "ArmNormalTask.residual", 2),
     ("graspsim.qp.limits.joint_position_limit", "JointPositionLimit.box", 2),
     ("graspsim.qp.limits.collision_avoidance", "CollisionAvoidanceLimit.inequalities", 2),
     ("graspsim.qp.limits.collision_avoidance", "CollisionAvoidanceLimit.near", 3),
@@ -40,6 +41,8 @@ FUNCTIONS = (
     ("graspsim.trial.robot", "TrialRobot.step", 0),
     ("graspsim.trial.synthesis", "_record", 0),
     ("graspsim.trial.synthesis", "check_stop", 0),
+    ("graspsim.trial.synthesis", "check_tipped", 0),
+    ("graspsim.trial.force_schedule", "ForceSchedule.update", 0),
     ("graspsim.qp.limits.joint_position_limit", "JointPositionLimit.at_limit", 0),
 )
 
@@ -67,9 +70,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[17, 3])
     parser.add_argument("--no-avoidance", action="store_true", help="the paper's procedure")
+    parser.add_argument(
+        "--force-loop",
+        choices=("paper", "scheduled"),
+        default="paper",
+        help="the force loop's preset (docs/design.md 1.2.1; default paper, the held object's)",
+    )
+    parser.add_argument("--free-object", action="store_true", help="the object stands free")
     args = parser.parse_args()
     config = TrialConfig(
-        object="towel_roll", contacts=2, validate=False, avoidance=not args.no_avoidance
+        object="towel_roll",
+        contacts=2,
+        validate=False,
+        avoidance=not args.no_avoidance,
+        force_loop=args.force_loop,
+        hold_object=not args.free_object,
     )
     run_trial(config, args.seeds[0])  # warm-up: scene compilation, caches
     totals, calls = Counter(), Counter()
@@ -80,6 +95,7 @@ def main() -> None:
         ticks += run_trial(config, seed).ticks
     whole = time.thread_time() - begin
     procedure = "no avoidance" if args.no_avoidance else "avoidance on"
+    procedure += f", {args.force_loop} force loop, object {'free' if args.free_object else 'held'}"
     print(
         f"towel roll, 2 contacts, {procedure}, seeds {args.seeds}: {ticks} control ticks, "
         f"{whole / ticks * 1e6:.0f} µs CPU a tick over the whole trials (placement and closing "

@@ -126,7 +126,7 @@ def synthesize(
         # Check: the stop check, then convergence, joint-limit stall, blocked.
         outcome, reason = None, ""
         stop = check_stop(robot.scene)
-        if stop is None:
+        if stop is None and not cfg.hold_object:
             stop = check_tipped(motion)
         if stop is not None:
             outcome, reason = stop.outcome, stop.reason
