@@ -29,7 +29,7 @@ FUNCTIONS = (
     ("graspsim.contact_memory", "ContactMemory.curvature_along", 1),
     ("graspsim.trial.robot", "TrialRobot._joint_targets", 1),
     ("graspsim.qp.configuration", "Configuration.update", 1),
-    ("graspsim.qp.solver", "assemble", 1),
+    ("graspsim.trial.robot", "assemble", 1),
     ("graspsim.qp.tasks.contact_tracking", "ContactTrackingTask.residual", 2),
     ("graspsim.qp.tasks.normal_admittance", "NormalAdmittanceTask.residual", 2),
     ("graspsim.qp.tasks.pad_rolling", "PadRollingTask.residual", 2),
