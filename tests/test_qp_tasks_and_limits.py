@@ -27,6 +27,7 @@ from graspsim.qp.tasks.pad_rolling import PAD_FRONT
 from graspsim.robot_index import ARM_JOINTS
 from graspsim.scene import build_scene
 from graspsim.trial import TrialConfig, TrialRobot
+from graspsim.trial.robot import grip_speeds
 
 
 def test_admittance_backs_off_above_the_setpoint_and_presses_below_it():
@@ -339,3 +340,35 @@ def test_with_the_arm_normal_task_the_finger_alone_makes_the_normal_speed(config
     held_arm, total = arm_share([admittance, ArmNormalTask([frame], normal[None], arm, 10.0)])
     assert total == pytest.approx(0.004, rel=1e-3)
     assert abs(held_arm) < 0.01 * 0.004
+
+
+def test_grip_speeds_share_the_total_pressing_error_by_the_squeeze():
+    """v_n,i = k_a N*_i (Σ N / Σ N* − 1), clipped: pressing 2 + 0 + 1 = 3 N against a squeeze of
+    1 + 1 + 2 = 4 N is a ratio 0.75, so each finger moves in at k_a N*_i / 4 (0.005 / 4 m/s per
+    newton of its share), the larger share faster; pressing 6 N against 4 (ratio 1.5) backs off at
+    k_a N*_i / 2, the 2 N share's 5 mm/s capped at 4."""
+    speeds = grip_speeds(np.array([2.0, 0.0, 1.0]), np.array([1.0, 1.0, 2.0]), 0.005, 0.01)
+    np.testing.assert_allclose(speeds, [-0.00125, -0.00125, -0.0025], atol=1e-15)
+    backing = grip_speeds(np.array([1.5, 1.5, 3.0]), np.array([1.0, 1.0, 2.0]), 0.005, 0.004)
+    np.testing.assert_allclose(backing, [0.0025, 0.0025, 0.004], atol=1e-15)  # 0.005 capped
+    assert grip_speeds(np.zeros(3), np.zeros(3), 0.005, 0.01) == pytest.approx([0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("force_loop", ["paper", "scheduled"])
+def test_the_servo_setpoint_leads_by_the_lag_of_a_pd_servo_on_a_ramp(force_loop):
+    """The paper's loop leads every servo's setpoint by ℓ x, ℓ = (kv + damping) / kp: a finger
+    (kp 8, kv 0.2, damping 0.02) by 27.5 ms, arm joint 1 (kp 2000, kv 150, damping 1) by
+    75.5 ms; the scheduled loop by nothing (docs/design.md 1.2.1)."""
+    config = TrialConfig(object="towel_roll", noise=False, force_loop=force_loop)
+    robot = TrialRobot(config, np.random.default_rng(0))
+    robot.hold(robot.data.qpos[robot.robot.arm_qpos].copy(), 0.0)
+    finger, arm = int(robot.inner_vars[2]), int(robot.arm_vars[0])
+    robot.q_target[finger] = 0.8  # mid-range: no clip
+    velocity = np.zeros(robot.robot.n_actuated)
+    velocity[finger], velocity[arm] = 0.4, -0.2
+    robot.lead_velocity = velocity
+    target = robot.q_target.copy()
+    robot.step()
+    lead = {"paper": (0.0275, 0.0755), "scheduled": (0.0, 0.0)}[force_loop]
+    assert robot.setpoint[finger] - target[finger] == pytest.approx(lead[0] * 0.4, abs=1e-12)
+    assert robot.setpoint[arm] - target[arm] == pytest.approx(lead[1] * -0.2, abs=1e-12)
