@@ -97,8 +97,6 @@ def main(argv: list[str] | None = None) -> int:
         f"{g:.3f}; model τ = -1/ln(1-g) = {fp.time_constant(g):.1f} ticks. Step 0.5 -> 1.0 N:"
     )
     panels = [("proportional loop, servo_lead none", study.loops)]
-    if study.default_loops:
-        panels.append(("configured PI loop (model with its integral)", study.default_loops))
     for title, loops in panels:
         out += _loops(title, loops)
     out.append(f"3. The servo lead multiplies the loop gain at 25 Hz by 1 + 2ℓ/dt (dt {dt:g} s):")

@@ -35,7 +35,7 @@ is read here for measurement only; no controller reads this module.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -88,7 +88,7 @@ def model_response(
     """The discrete loop's force after a setpoint step, ticks 0 .. ``ticks − 1``, shifted by
     ``delay`` ticks (``F_k = F_0`` for ``k ≤ delay``). Proportional (``integral = 0``), the
     first-order response ``F_k = N* + (F_0 − N*) (1 − g)^max(k − delay, 0)``; with the PI
-    admittance ``v_n = k_a (e + Σ e dt / T_i)`` (:func:`integral_ratio` ``r = dt / T_i``,
+    admittance ``v_n = k_a (e + Σ e dt / T_i)`` (``r = dt / T_i``,
     the integral starting from 0 at the step, unclipped) the recursion
     ``e_{k+1} = e_k − g (e_k + r Σ_{j≤k} e_j)``."""
     k = np.maximum(np.arange(ticks) - delay, 0)
@@ -101,20 +101,6 @@ def model_response(
         accumulated += error
         error = error - gain * (error + integral * accumulated)
     return setpoint + errors[k]
-
-
-def integral_ratio(config: TrialConfig) -> float:
-    """``dt / T_i`` of ``config``'s force loop (its ``force_integral_time``), 0 when it has no
-    integral term (the paper's proportional admittance)."""
-    integral_time = getattr(config, "force_integral_time", 0.0) or 0.0
-    return 0.0 if integral_time <= 0 else 1.0 / (config.control_hz * integral_time)
-
-
-def proportional(config: TrialConfig) -> TrialConfig:
-    """``config`` with the proportional force loop alone (the integral term off, where the
-    configuration has one)."""
-    has_integral = "force_integral_time" in {f.name for f in fields(config)}
-    return replace(config, force_integral_time=0.0) if has_integral else config
 
 
 def overshoot(forces: Sequence[float], setpoint: float) -> float:
@@ -646,7 +632,7 @@ def compare_loop(
 ) -> LoopComparison | None:
     """The :class:`LoopComparison` of one seed's stiffness measurement and step response (the
     contacts present in both; None if there is none); ``gain`` is ``k_a`` (m/s/N),
-    ``integral`` the loop's :func:`integral_ratio`."""
+    ``integral`` the loop's ``dt / T_i`` (0: proportional)."""
     stiff = {c.finger: c for c in stiffness}
     common = [r for r in steps if r.finger in stiff and stiff[r.finger].stiffness() > 0]
     if not common:
@@ -683,7 +669,7 @@ def loop_comparison(
     stiffness = stiffness or measure_stiffness(seed, config=config)
     steps = step_response(seed, config=replace(config, servo_lead="none"))
     dt = 1.0 / config.control_hz
-    return compare_loop(stiffness, steps, config.admittance_gain, dt, integral_ratio(config))
+    return compare_loop(stiffness, steps, config.admittance_gain, dt)
 
 
 @dataclass(frozen=True)
@@ -812,10 +798,8 @@ class PlantStudy:
     seeds: list[int]
     config: TrialConfig
     stiffness: list[ContactStiffness]
-    #: The step responses of the proportional loop (the integral off) and of ``config``'s own
-    #: PI loop (empty when ``config`` has no integral term).
+    #: The step responses of the proportional loop.
     loops: list[LoopComparison]
-    default_loops: list[LoopComparison]
     period2: list[Period2Run]
     tipping: list[TippingParts]
     leads: list[tuple[str, float, float]]
@@ -833,15 +817,12 @@ def plant_study(
     (:func:`period2_run`), and the free object's tipping moment (:func:`tipping_parts`)."""
     config = config or TrialConfig(hold_object=True, force_loop="scheduled")
     dt = 1.0 / config.control_hz
-    stiffness, loops, default_loops, period2, tipping = [], [], [], [], []
+    stiffness, loops, period2, tipping = [], [], [], []
     for seed in seeds:
         chain = measure_stiffness(seed, config=config)
         stiffness.extend(chain)
-        loop = loop_comparison(seed, proportional(config), chain) if chain else None
+        loop = loop_comparison(seed, config, chain) if chain else None
         loops.extend([loop] if loop else [])
-        if integral_ratio(config) > 0:
-            loop = loop_comparison(seed, config, chain) if chain else None
-            default_loops.extend([loop] if loop else [])
         for lead in servo_leads_tried:
             for factor in gain_factors:
                 run = period2_run(seed, lead, factor * config.admittance_gain, config=config)
@@ -854,7 +835,6 @@ def plant_study(
         config,
         stiffness,
         loops,
-        default_loops,
         period2,
         tipping,
         lead_groups(model, dt),

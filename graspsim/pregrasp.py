@@ -116,7 +116,6 @@ def sample_pregrasp(
     hand: HandModel | None = None,
     line_angle: float | None = None,
     tilt: tuple[float, float, float, float] = (1.0, 0.12, 0.7, 1.3),
-    opening_room: float = 0.0,
 ) -> PreGrasp | None:
     """Draw a palm pose about the object centred at ``centre``, approached from the robot's side.
 
@@ -128,9 +127,6 @@ def sample_pregrasp(
     :func:`draw_line_angle` when None). ``tilt``: three contacts, the palm normal's angle to
     the major axis is drawn from a normal distribution (mean, sd) clipped to [low, high] (rad;
     default Fig. 6a's start, about 1 rad; a regrasp may ask for another, graspsim/trial/regrasp.py).
-    ``opening_room`` (rad, two contacts): every previewed pad meets the object at an inner angle
-    of at least this, so that each finger can still open when the force loop asks it to (a
-    finger at its opening limit leaves the arm alone to regulate the contact).
     Returns None when no aim was found.
     """
     towards_object = np.asarray(centre[:2], dtype=float) - np.asarray(robot_xy, dtype=float)
@@ -138,9 +134,7 @@ def sample_pregrasp(
     azimuth = azimuth0 + rng.uniform(-0.5, 0.5)
     if contacts == 2:
         angle = draw_line_angle(rng) if line_angle is None else line_angle
-        return _two_contact_pregrasp(
-            rng, obj, centre, azimuth, angle, surface_distance, hand, opening_room
-        )
+        return _two_contact_pregrasp(rng, obj, centre, azimuth, angle, surface_distance, hand)
     return _three_contact_pregrasp(rng, obj, centre, azimuth, surface_distance, tilt)
 
 
@@ -158,7 +152,6 @@ def _two_contact_pregrasp(
     angle: float,
     surface_distance: SurfaceDistance | None,
     hand: HandModel | None,
-    opening_room: float = 0.0,
 ) -> PreGrasp | None:
     """The contact line first, then a hand that closes along it (Fig. 4a's broad start).
 
@@ -177,8 +170,7 @@ def _two_contact_pregrasp(
     must keep MIN_STANDOFF along its normal from the object, and the palm, knuckles and wrist
     MIN_PALM_CLEARANCE from it (room for the moving contacts). The placement is kept if the
     previewed close brings a pad of each virtual finger onto the object before its links touch
-    anything, each at an inner angle of at least ``opening_room``; otherwise another chord is
-    drawn, up to AIM_DRAWS times.
+    anything; otherwise another chord is drawn, up to AIM_DRAWS times.
     """
     elevation = rng.uniform(0.0, min(angle, MAX_ELEVATION))
     horizontal = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
@@ -216,7 +208,7 @@ def _two_contact_pregrasp(
             continue
         if hand is not None and hand.palm_clearance(palm) < MIN_PALM_CLEARANCE:
             continue
-        if _both_ends_touched(palm, hand, opening_room):
+        if _both_ends_touched(palm, hand):
             return PreGrasp(palm, PRESHAPE_SPREAD[2], approach, line)
     return None
 
@@ -249,15 +241,12 @@ def _standoff(palm: pin.SE3, surface_distance: SurfaceDistance | None) -> float:
     return np.inf if hit is None else float(hit)
 
 
-def _both_ends_touched(palm: pin.SE3, hand: HandModel | None, opening_room: float = 0.0) -> bool:
-    """Whether the previewed close brings a pad of F1/F2 and the pad of F3 onto the object, and
-    every pad that touches at an inner angle of at least ``opening_room``."""
+def _both_ends_touched(palm: pin.SE3, hand: HandModel | None) -> bool:
+    """Whether the previewed close brings a pad of F1/F2 and the pad of F3 onto the object."""
     if hand is None:
         return True
-    angles = hand.closing_touch(palm)
-    touch = np.isfinite(angles)
-    roomy = bool(np.all(angles[touch] >= opening_room - 1e-9))
-    return bool(touch[:2].any() and touch[2]) and roomy
+    touch = np.isfinite(hand.closing_touch(palm))
+    return bool(touch[:2].any() and touch[2])
 
 
 def _chord(

@@ -131,7 +131,7 @@ def test_period2_table_counts_limit_cycles():
 def plant() -> tuple[list, list]:
     """Each seed's chain (setpoints 0.7 and 1.3 N) and its proportional loop's step response
     (0.5 → 1.0 N, servo_lead none, the integral term off), TrialConfig's other defaults."""
-    config = fp.proportional(TrialConfig(hold_object=True, force_loop="scheduled"))
+    config = TrialConfig(hold_object=True, force_loop="scheduled")
     chains = [fp.measure_stiffness(seed, config=config) for seed in SEEDS]
     loops = [fp.loop_comparison(s, config, c) for s, c in zip(SEEDS, chains, strict=True) if c]
     return chains, [loop for loop in loops if loop is not None]

@@ -1,5 +1,5 @@
 """The free-standing object's figures and the force loop's state, on hand-computed cases: the
-tipping moment the sensed forces exert, the balance-scheduled setpoint, the force integral, the
+tipping moment the sensed forces exert, the balance-scheduled setpoint, the
 tipped outcome, the object's motion in the record, the friction-cone and per-tick-setpoint
 figures of contact quality, and the platform fingerprint a run writes."""
 
@@ -18,9 +18,7 @@ from graspsim.fingerprint import platform_fingerprint
 from graspsim.ground_truth import ObjectMotion, TrueContacts
 from graspsim.scene import SceneConfig, build_scene
 from graspsim.trial.force_schedule import (
-    INTEGRAL_LIMIT,
     RISE,
-    ForceIntegral,
     ForceSchedule,
     tipping_moment,
 )
@@ -92,23 +90,6 @@ def test_the_schedule_presses_lightly_until_the_grasp_balances():
     assert schedule.balance == math.inf
     # Off (the floor at N*): every tick at N*.
     assert ForceSchedule(1.0, 1.0, 0.3, 0.1).update(_eps(0.9), _eps(0.9)) == 1.0
-
-
-def test_the_force_integral_accumulates_the_sensed_error_within_its_limit():
-    # T_i = 0.5 s, dt = 0.02 s: +0.3 N of error a tick adds 0.3 * 0.02 / 0.5 = 0.012 N to the
-    # integral term; an inactive finger restarts from 0; the term is held within ±0.5 N.
-    integral = ForceIntegral(3, 0.5, 0.02)
-    error = np.array([0.3, -0.1, 0.3])
-    active = np.array([True, True, False])
-    assert integral.update(error, active) == pytest.approx([0.012, -0.004, 0.0])
-    assert integral.update(error, active) == pytest.approx([0.024, -0.008, 0.0])
-    for _ in range(1000):
-        term = integral.update(error, active)
-    assert term == pytest.approx([INTEGRAL_LIMIT, -INTEGRAL_LIMIT, 0.0])
-    assert integral.update(error, np.array([False, True, True])) == pytest.approx(
-        [0.0, -INTEGRAL_LIMIT, 0.012]
-    )
-    assert ForceIntegral(3, 0.0, 0.02).update(error, active) == pytest.approx([0, 0, 0])
 
 
 def test_a_pushed_object_is_a_tipped_trial():

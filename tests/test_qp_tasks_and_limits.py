@@ -366,7 +366,7 @@ def test_the_servo_setpoint_leads_by_the_lag_of_a_pd_servo_on_a_ramp(force_loop)
     robot.q_target[finger] = 0.8  # mid-range: no clip
     velocity = np.zeros(robot.robot.n_actuated)
     velocity[finger], velocity[arm] = 0.4, -0.2
-    robot.lead_velocity = velocity
+    robot.q_velocity = velocity
     target = robot.q_target.copy()
     robot.step()
     lead = {"paper": (0.0275, 0.0755), "scheduled": (0.0, 0.0)}[force_loop]

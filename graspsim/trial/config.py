@@ -37,7 +37,7 @@ from graspsim.user_objects import (
 #: Sources of the shape operators for a law that needs curvature (``TrialConfig.curvature``).
 CURVATURE_SOURCES = ("oracle", "estimated")
 #: Where the servo setpoints lead by the velocity (``TrialConfig.servo_lead``).
-SERVO_LEADS = ("all", "arm", "none", "tangential")
+SERVO_LEADS = ("all", "arm", "none")
 #: The force loops (``TrialConfig.force_loop``).
 FORCE_LOOPS = ("auto", "scheduled", "paper")
 
@@ -149,20 +149,9 @@ class TrialConfig:
     #: force loop's (1 scheduled, 0 paper).
     arm_normal_weight: float | None = None
     #: The servo setpoints' velocity lead ``q_target + ℓ q̇`` (TrialRobot.step), on "all" joints,
-    #: on the "arm" only (the fingers, which regulate the normal force, get none), "none", or
-    #: "tangential": on every joint, by the motion the tick makes without the normal
-    #: admittance's targets; None: the force loop's ("none" scheduled, "all" paper).
+    #: on the "arm" only (the fingers, which regulate the normal force, get none) or "none";
+    #: None: the force loop's ("none" scheduled, "all" paper).
     servo_lead: str | None = None
-    #: A tracked contact that senses nothing moves back in along its last normal at the
-    #: admittance speed of this setpoint (N), ``k_a`` times it.
-    reapproach_setpoint: float = 1.0
-    #: The normal admittance's integral time ``T_i`` (s): ``v_n = k_a (e + ∫e dt / T_i)``, a
-    #: PI force loop (graspsim/trial/force_schedule.py ForceIntegral); 0: proportional only.
-    force_integral_time: float = 0.0
-    #: Two contacts: the placement keeps a pre-grasp only if every previewed pad meets the object
-    #: at an inner angle of at least this (rad), so that each finger can open to regulate its
-    #: contact (graspsim/pregrasp.py); 0: any.
-    opening_room: float = 0.0
     admittance_gain: float = 0.005
     speed_gain: float = 0.03
     speed_cap: float = 0.02
@@ -250,9 +239,6 @@ class TrialConfig:
         for name in (
             "admittance_weight",
             "arm_normal_weight",
-            "opening_room",
-            "force_integral_time",
-            "reapproach_setpoint",
         ):
             value = getattr(self, name)
             if value is None:

@@ -79,41 +79,6 @@ class ForceSchedule:
         return self.effective
 
 
-#: The integral term's largest share of the force error, in newtons (anti-windup).
-INTEGRAL_LIMIT = 0.5
-
-
-class ForceIntegral:
-    """The integral part of the normal admittance, per finger: a PI force loop.
-
-    The proportional admittance ``v_n = k_a (N − N*)`` on the contact's stiffness is a type-1
-    loop (the QP's velocity integrates into the pad's position, and the force follows the
-    position): a pad that slides over a surface whose sensed tangent plane is off by a degree,
-    or that drifts with its object, needs a steady normal speed ``v_d`` and so holds a steady
-    force error ``v_d / k_a`` (0.2 N per mm/s at ``k_a = 0.005``), as large as the light
-    setpoint itself. The integral ``I_i = Σ (N_i − N*_i) dt`` over the ticks the contact is
-    sensed makes ``v_n = k_a (e + I / T_i)`` cancel the drift (docs/design.md, "The force loop":
-    with the loop's ``k_a K ≈ 3 1/s`` and ``T_i = 0.5 s`` the closed loop's damping ratio is
-    about 0.6). ``I / T_i`` is kept within ±:data:`INTEGRAL_LIMIT` N, and a finger that senses
-    no contact starts again from 0.
-    """
-
-    def __init__(self, fingers: int, time_constant: float, dt: float) -> None:
-        self.time_constant = float(time_constant)
-        self.dt = float(dt)
-        self.values = np.zeros(fingers)
-
-    def update(self, error: np.ndarray, active: np.ndarray) -> np.ndarray:
-        """The integral term ``I / T_i`` (N, per finger) after this tick's force ``error``
-        (N − N*, per finger) on the ``active`` (sensed) fingers; zeros when switched off."""
-        if self.time_constant <= 0:
-            return self.values
-        limit = INTEGRAL_LIMIT * self.time_constant
-        values = np.where(active, self.values + error * self.dt, 0.0)
-        self.values = np.clip(values, -limit, limit)
-        return self.values / self.time_constant
-
-
 def tipping_moment(sensed: SensedContacts, base: np.ndarray) -> float:
     """``|Σ_i (r_i − b) × F_i,h|`` over the active contacts: the horizontal moment about the
     base centre ``b`` of the horizontal sensed contact forces (N·m). A figure for the record and

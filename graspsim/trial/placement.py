@@ -76,7 +76,6 @@ def place(robot: TrialRobot, rng: np.random.Generator) -> Placement:
             surface_distance,
             hand_model,
             line_angle,
-            opening_room=cfg.opening_room,
         )
         if pre is None:
             continue

@@ -227,7 +227,6 @@ def move(robot: TrialRobot, goal: np.ndarray, seconds: float) -> tuple[Stop | No
             remaining[list(locked)] = 0.0
         if remaining.max() < MOVE_TOLERANCE:
             robot.q_velocity = np.zeros_like(robot.q_velocity)
-            robot.lead_velocity = np.zeros_like(robot.q_velocity)
             return None, ticks, True
     return None, ticks, False
 
@@ -410,7 +409,6 @@ def plan(
             planner.hand,
             line_angle,
             tilt,
-            cfg.opening_room,
         )
         if pre is None:
             continue
@@ -477,7 +475,7 @@ def _fresh_memory(robot: TrialRobot) -> None:
     cfg = robot.config
     estimates = cfg.curvature == "estimated" and LAW_SPECS[cfg.law].needs_curvature
     robot.contact_memory = ContactMemory(len(FINGERS), cfg.memory_ticks, shapes=estimates)
-    robot.new_attempt_force_loop()
+    robot.schedule = robot.new_schedule()
 
 
 @dataclass

@@ -8,7 +8,6 @@ object: :meth:`TrialRobot.track` (a hybrid force-position tick) or :meth:`TrialR
 
 from __future__ import annotations
 
-from dataclasses import replace
 from functools import lru_cache
 
 import mujoco
@@ -30,7 +29,6 @@ from graspsim.qp.limits import (
     VelocityLimit,
     avoidance_for_scene,
 )
-from graspsim.qp.solver import assemble
 from graspsim.qp.tasks import (
     ArmNormalTask,
     ContactTrackingTask,
@@ -44,7 +42,7 @@ from graspsim.qp.tasks import (
 from graspsim.robot_index import ARM_JOINTS, FINGERS
 from graspsim.scene import Scene, SceneConfig, build_scene
 from graspsim.trial.config import TrialConfig, substeps
-from graspsim.trial.force_schedule import ForceIntegral, ForceSchedule
+from graspsim.trial.force_schedule import ForceSchedule
 
 #: Joint velocity limits of the QP (rad/s).
 ARM_VELOCITY_LIMIT = 1.0
@@ -103,22 +101,14 @@ class TrialRobot:
             model.actuator_gainprm[:, 0]
         )
         self._build_hybrid_layer()
-        #: The tangential lead: the setpoints lead by the motion the tick would make without the
-        #: normal admittance's targets (section 1.2.1 of docs/design.md), not by the force loop's.
         self.loop = config.force_loop_settings()
-        self.tangential_lead = self.loop.servo_lead == "tangential"
         if self.loop.servo_lead == "none":
             self.servo_lead[:] = 0.0
         elif self.loop.servo_lead == "arm":
             arm = np.zeros(len(self.servo_lead), dtype=bool)
             arm[self.arm_vars] = True
             self.servo_lead[~arm] = 0.0
-        self.new_attempt_force_loop()
-
-    def new_attempt_force_loop(self) -> None:
-        """The force loop's state at an attempt's start: the schedule light, no integral."""
         self.schedule = self.new_schedule()
-        self.force_integral = ForceIntegral(len(FINGERS), self.config.force_integral_time, self.dt)
 
     def new_schedule(self) -> ForceSchedule:
         """The balance-scheduled setpoint of an attempt (graspsim/trial/force_schedule.py)."""
@@ -160,7 +150,6 @@ class TrialRobot:
         self.damping = DampingTask()
         self.q_target = np.zeros(n)
         self.q_velocity = np.zeros(n)
-        self.lead_velocity = np.zeros(n)
         self.setpoint = np.zeros(n)
         self.qp_path = "unconstrained"
         self.avoidance_rows = 0
@@ -174,7 +163,6 @@ class TrialRobot:
         self.q_target[self.arm_vars] = arm
         self.q_target[self.spread_var] = spread
         self.q_velocity = np.zeros_like(self.q_target)
-        self.lead_velocity = np.zeros_like(self.q_target)
         self.data.ctrl[:] = self.q_target
         self.posture.nominal = np.asarray(arm, dtype=float).copy()
 
@@ -208,14 +196,13 @@ class TrialRobot:
         normals = memory.normals[tracked]
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
         if squeeze is None:
-            # A lost contact goes back in at the speed of ``reapproach_setpoint``.
-            active = sensed.active[tracked]
-            setpoints = np.where(active, self.schedule.effective, cfg.reapproach_setpoint)
-            error = np.zeros(len(FINGERS))
-            error[tracked] = pressing - setpoints
-            integral = self.force_integral.update(error, sensed.active)[tracked]
+            # A lost contact goes back in at the nominal setpoint's speed, however light the
+            # schedule keeps the touching ones.
+            setpoints = np.where(
+                sensed.active[tracked], self.schedule.effective, cfg.force_setpoint
+            )
             speeds = admittance_speed(
-                pressing + integral, setpoints, cfg.admittance_gain, cfg.normal_speed_cap
+                pressing, setpoints, cfg.admittance_gain, cfg.normal_speed_cap
             )
         else:
             speeds = grip_speeds(
@@ -227,10 +214,9 @@ class TrialRobot:
             speeds = speeds + normals @ carry
         kappa = memory.curvature_along(tracked, tangential[tracked])
         loop = self.loop
-        admittance = NormalAdmittanceTask(frames, normals, speeds, weight=loop.admittance_weight)
         tasks = [
             ContactTrackingTask(frames, velocities, normals, kappa, self.sensor.radius),
-            admittance,
+            NormalAdmittanceTask(frames, normals, speeds, weight=loop.admittance_weight),
             PadRollingTask(frames, memory.positions[tracked], cfg.pad_roll_gain, cfg.pad_dead_band),
             self.posture,
             JointVelocityTask(self._joint_targets(memory)),
@@ -238,7 +224,7 @@ class TrialRobot:
         ]
         if loop.arm_normal_weight > 0:
             tasks.append(ArmNormalTask(frames, normals, self.arm_vars, loop.arm_normal_weight))
-        self._solve(tasks, admittance)
+        self._solve(tasks)
 
     def close_step(self, closing: np.ndarray) -> None:
         """One tick of whole-hand-aware closing: the closing fingers' inner joints are asked for
@@ -266,19 +252,11 @@ class TrialRobot:
             self.q_target[inner] + step, self.joint_limit.upper[inner]
         )
 
-    def _solve(self, tasks: list, admittance: NormalAdmittanceTask | None = None) -> None:
-        problem = assemble(self.configuration, tasks, self.limits)
-        solution = self.solver.solve_problem(problem)
+    def _solve(self, tasks: list) -> None:
+        solution = self.solver.solve(self.configuration, tasks, self.limits)
         self.q_target += solution.x * self.dt
         self.joint_limit.clip(self.q_target)
         self.q_velocity = solution.x
-        self.lead_velocity = solution.x
-        if admittance is not None and self.tangential_lead:
-            # The same QP with the admittance's targets at 0 (its rows kept: the normals held
-            # still): only the linear term changes, c = −Σ w Jᵀ t, by + w J_nᵀ v_n.
-            rows = admittance.residual(self.configuration)
-            linear = problem.linear + rows.weight * (rows.jacobian.T @ rows.target)
-            self.lead_velocity = self.solver.solve_problem(replace(problem, linear=linear)).x
         self.qp_path = solution.path
         self.avoidance_rows = solution.active_rows
 
@@ -308,7 +286,7 @@ class TrialRobot:
         # Velocity feed-forward through the setpoint: a PD servo tracking a ramp lags by
         # (kv + damping) / kp times the speed; leading the setpoint by that much removes the lag.
         setpoint = np.clip(
-            self.q_target + self.servo_lead * self.lead_velocity,
+            self.q_target + self.servo_lead * self.q_velocity,
             self.joint_limit.lower,
             self.joint_limit.upper,
         )
