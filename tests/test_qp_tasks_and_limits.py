@@ -5,6 +5,7 @@ tolerances are rounding (1e-12), except where a test says it runs the physics.""
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -372,3 +373,33 @@ def test_the_servo_setpoint_leads_by_the_lag_of_a_pd_servo_on_a_ramp(force_loop)
     lead = {"paper": (0.0275, 0.0755), "scheduled": (0.0, 0.0)}[force_loop]
     assert robot.setpoint[finger] - target[finger] == pytest.approx(lead[0] * 0.4, abs=1e-12)
     assert robot.setpoint[arm] - target[arm] == pytest.approx(lead[1] * -0.2, abs=1e-12)
+
+
+def test_the_servos_see_a_linear_ramp_to_the_setpoint_over_the_ticks_substeps(monkeypatch):
+    """Before each of a tick's physics steps the commands have moved one more ``substeps``-th
+    of the way from the tick's start to its setpoint (the sums in order: bit for bit), and the
+    tick ends on the setpoint (to the last bits)."""
+    config = TrialConfig(object="towel_roll", noise=False)
+    robot = TrialRobot(config, np.random.default_rng(0))
+    robot.hold(robot.data.qpos[robot.robot.arm_qpos].copy(), 0.0)
+    robot.q_target[int(robot.inner_vars[1])] += 0.05
+    robot.q_velocity = np.zeros(robot.robot.n_actuated)
+    before = robot.data.ctrl.copy()
+    seen = []
+    step = mujoco.mj_step
+
+    def recording(model, data, *args):
+        seen.append(data.ctrl.copy())
+        step(model, data, *args)
+
+    monkeypatch.setattr(mujoco, "mj_step", recording)
+    robot.step()
+    increment = (robot.setpoint - before) / robot.substeps
+    expected, ctrl = [], before.copy()
+    for _ in range(robot.substeps):
+        ctrl += increment
+        expected.append(ctrl.copy())
+    assert len(seen) == robot.substeps > 1
+    np.testing.assert_array_equal(np.array(seen), np.array(expected))
+    np.testing.assert_allclose(robot.data.ctrl, robot.setpoint, rtol=0, atol=1e-15)
+    assert np.ptp(np.diff(np.array([before, *seen]), axis=0), axis=0).max() < 1e-15
