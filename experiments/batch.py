@@ -30,8 +30,9 @@ Files in the output folder:
 - ``orientation.png`` and ``residuals.png`` (see :mod:`experiments.figures`).
 - ``traces/seed_<seed>.rrd`` with ``--rerun``.
 
-``summary.json``, ``timing.json``, ``run.json`` and the figures are written atomically (a
-temporary file in the folder, then renamed), so a kill never leaves half of one.
+``summary.json``, ``timing.json``, ``run.json``, the figures, the pictures and the traces are
+written atomically (:mod:`graspsim.files`: a temporary file in the folder, flushed to disk, then
+renamed), so a kill never leaves half of one.
 
 Faults: a trial whose control law raises ends with outcome ``error``, the law's exception as its
 ``reason`` (graspsim/trial/run.py); a trial that raises otherwise becomes a record with outcome
@@ -65,14 +66,13 @@ from experiments.records import (
     is_crash,
     latest,
     read_records,
-    write_atomically,
-    write_json,
 )
 from experiments.summary import SEED_STRIDE, Experiment, stats, summarise, to_number
+from graspsim.files import write_json
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.trial import TrialConfig
 
-__all__ = ["BatchError", "main", "run_batch", "write_atomically", "write_json"]
+__all__ = ["BatchError", "main", "run_batch"]
 
 
 def _prepare(out: Path, config_json: dict, seed: int, resume: bool) -> list[dict]:

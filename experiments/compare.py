@@ -48,8 +48,9 @@ from experiments.cli import (
     output_path,
     positive_int,
 )
-from experiments.records import RECORDS, BatchError, write_atomically
+from experiments.records import RECORDS, BatchError
 from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
+from graspsim.files import write_atomically
 
 LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")
 #: The null-space law's rows: its curvature source and the row's name (its batch folder).

@@ -4,7 +4,8 @@ write a rerun trace.
     python -m experiments.demo [--object towel_roll] [--rerun out/demo.rrd] [--seconds 3]
 
 The trace goes to ``out/demo.rrd`` by default (replaced by the next demo; any other ``--rerun``
-file that exists is refused), written under a temporary name and renamed when complete. Open it
+file that exists is refused), written under a temporary name and renamed when complete
+(:func:`graspsim.files.write_with`). Open it
 with ``rerun out/demo.rrd``.
 """
 
@@ -20,6 +21,7 @@ import numpy as np
 import rerun as rr
 
 from experiments.cli import OneLineParser, object_name, output_path, positive_float
+from graspsim.files import write_with
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cells import FingertipLoadCells
 from graspsim.model_files import object_spec
@@ -67,22 +69,35 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+class _Warned(Exception):
+    """MuJoCo warned during the demo: its trace is not kept."""
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    temporary = args.rerun.with_name(f".{args.rerun.stem}.tmp{args.rerun.suffix}")
     print(f"writing the trace to {args.rerun}", flush=True)
     try:
-        code = _demo(args, temporary)
+        cells, data = write_with(args.rerun, lambda temporary: _demo(args, temporary))
     except KeyboardInterrupt:
-        code = 130
         print(f"\ninterrupted: {args.rerun} not written", file=sys.stderr)
-    finally:
-        temporary.unlink(missing_ok=True)
-    return code
+        return 130
+    except _Warned:
+        print("error: MuJoCo warned during the demo", file=sys.stderr)
+        return 1
+    print(f"{args.object}: {args.seconds:.1f} s simulated, fingers closed to {FINGER_CLOSE_TARGET}")
+    print(f"{'finger':6} {'Fx':>8} {'Fy':>8} {'Fz':>8} {'|F| N':>8}   (world frame, on the tip)")
+    for finger, force in zip(FINGERS, cells.contact_wrench_world(data)[:, :3], strict=True):
+        print(
+            f"{finger:6} {force[0]:8.3f} {force[1]:8.3f} {force[2]:8.3f}"
+            f" {np.linalg.norm(force):8.3f}"
+        )
+    print(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
+    return 0
 
 
-def _demo(args: argparse.Namespace, temporary: Path) -> int:
-    """Close the hand for ``args.seconds``, trace to ``temporary``, rename it to ``args.rerun``."""
+def _demo(args: argparse.Namespace, temporary: Path) -> tuple[FingertipLoadCells, mujoco.MjData]:
+    """Close the hand for ``args.seconds``, tracing to ``temporary``; the load cells and the
+    final state. _Warned if MuJoCo warned."""
     scene = build_scene(SceneConfig(object=args.object))
     model, data, robot = scene.model, scene.data, scene.robot
     obj = object_spec(args.object)
@@ -109,20 +124,9 @@ def _demo(args: argparse.Namespace, temporary: Path) -> int:
         for finger, force in zip(FINGERS, wrench[:, :3], strict=True):
             rec.log(f"forces/{finger}", rr.Scalars([float(np.linalg.norm(force))]))
         if any(w.number for w in data.warning):
-            print("error: MuJoCo warned during the demo", file=sys.stderr)
-            return 1
+            raise _Warned
     rec.flush()
-    os.replace(temporary, args.rerun)
-
-    print(f"{args.object}: {args.seconds:.1f} s simulated, fingers closed to {FINGER_CLOSE_TARGET}")
-    print(f"{'finger':6} {'Fx':>8} {'Fy':>8} {'Fz':>8} {'|F| N':>8}   (world frame, on the tip)")
-    for finger, force in zip(FINGERS, cells.contact_wrench_world(data)[:, :3], strict=True):
-        print(
-            f"{finger:6} {force[0]:8.3f} {force[1]:8.3f} {force[2]:8.3f}"
-            f" {np.linalg.norm(force):8.3f}"
-        )
-    print(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
-    return 0
+    return cells, data
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@
   longest converged trial, and over ticks without a true grasp (a true contact flickering) at
   its previous value.
 
-Both are written atomically (:func:`experiments.records.write_atomically`).
+Both are written atomically (:func:`graspsim.files.write_atomically`).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from experiments.records import write_atomically
+from graspsim.files import write_atomically
 
 TITLES = {
     "towel_roll": "towel roll",

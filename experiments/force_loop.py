@@ -18,6 +18,7 @@ import numpy as np
 
 from experiments.cli import OneLineParser, non_negative_int, output_path
 from graspsim import force_plant as fp
+from graspsim.files import write_with
 
 
 def _loops(title: str, loops: list[fp.LoopComparison]) -> list[str]:
@@ -57,7 +58,7 @@ def _figure(path: Path, panels: list[tuple[str, list[fp.LoopComparison]]]) -> No
         ax.legend(fontsize=7)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    write_with(path, lambda temporary: fig.savefig(temporary, dpi=110))
 
 
 def main(argv: list[str] | None = None) -> int:

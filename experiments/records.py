@@ -1,6 +1,7 @@
 """Trial records on disk: the JSON-ready schema (:class:`graspsim.trial.TrialRecord`'s, failure
 records included), one trial run into a record, the append-only ``trials.jsonl`` (written by
-:class:`RecordLog`, read back by :func:`read_records`) and the atomic writes of the other files.
+:class:`RecordLog`, read back by :func:`read_records`); the run's other files are written whole
+(:mod:`graspsim.files`).
 
 This is the writing side of a batch. How the trials are executed (a process pool, a cluster) is
 :mod:`experiments.pool`'s business; only the process that holds the :class:`RecordLog` writes."""
@@ -271,32 +272,3 @@ class RecordLog:
 
     def __exit__(self, *exc_info) -> None:
         self.close()
-
-
-def write_atomically(path: Path, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder, flushed to disk,
-    then renamed over it (``os.replace``): a kill or a full disk leaves the old file or the
-    whole new one, never part of it. Raises OSError (the temporary file removed)."""
-    path = Path(path)
-    if isinstance(data, str):
-        data = data.encode()
-    temporary = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(temporary, "wb") as file:
-            file.write(data)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    except BaseException as error:
-        try:
-            temporary.unlink()
-        except OSError:
-            pass
-        if isinstance(error, OSError):  # name the file meant, not the temporary one
-            raise OSError(error.errno, error.strerror or str(error), str(path)) from error
-        raise
-
-
-def write_json(path: Path, value) -> None:
-    """``value`` as indented strict JSON (no NaN), written atomically."""
-    write_atomically(path, json.dumps(value, indent=1, allow_nan=False) + "\n")

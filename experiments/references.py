@@ -18,9 +18,10 @@ from pathlib import Path
 
 from experiments.batch import run_batch
 from experiments.pool import TrialRunner
-from experiments.records import RECORDS, latest, read_records, write_json
+from experiments.records import RECORDS, latest, read_records
 from experiments.summary import TARGET_ORIENTATION, Experiment
 from graspsim.batch.regression_checks import CheckResult, check_run
+from graspsim.files import write_json
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.model_files import checkout_root
 from graspsim.trial import TrialConfig

@@ -43,7 +43,7 @@ from experiments.cli import (
     output_path,
     positive_int,
 )
-from experiments.records import BatchError, write_json
+from experiments.records import BatchError
 from experiments.references import (
     REFERENCE_TRIALS,
     REGRESSION_EXPERIMENTS,
@@ -60,6 +60,7 @@ from graspsim.batch.regression_checks import (
     differing_seeds,
     paired_tick_shift,
 )
+from graspsim.files import write_json
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.trial import TrialConfig
 

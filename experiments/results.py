@@ -59,6 +59,7 @@ import pandas as pd
 
 from experiments.cli import OneLineParser, config_fields, output_path
 from experiments.records import RECORDS, BatchError, read_records
+from graspsim.files import write_with
 from graspsim.ground_truth import OBJECT_MOTION_FIELDS
 from graspsim.robot_index import FINGERS
 from graspsim.trial import TrialRecord
@@ -370,18 +371,12 @@ def load_attempts(path: PathLike | Iterable[PathLike]) -> pd.DataFrame:
 
 
 def export(frame: pd.DataFrame, path: Path, fmt: str) -> None:
-    """Write ``frame`` as ``fmt`` ("csv" or "parquet") to a temporary file beside ``path``,
-    then rename it into place: a failure or a kill leaves no partial file."""
-    temporary = path.with_name(f".{path.name}.tmp")
-    try:
-        if fmt == "csv":
-            frame.to_csv(temporary, index=False)
-        else:
-            frame.to_parquet(temporary, index=False)
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+    """Write ``frame`` as ``fmt`` ("csv" or "parquet") to ``path`` atomically
+    (:func:`graspsim.files.write_with`): a failure or a kill leaves no partial file."""
+    if fmt == "csv":
+        write_with(path, lambda temporary: frame.to_csv(temporary, index=False))
+    else:
+        write_with(path, lambda temporary: frame.to_parquet(temporary, index=False))
 
 
 def build_parser() -> OneLineParser:

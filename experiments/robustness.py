@@ -46,7 +46,6 @@ import dataclasses
 import io
 import json
 import math
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -70,6 +69,7 @@ from experiments.cli import (
 from experiments.pool import TrialRunner
 from experiments.records import BatchError
 from experiments.summary import DEFAULT_LAW, Experiment
+from graspsim.files import write_atomically, write_with
 from graspsim.trial import TrialConfig
 
 #: The object of the sweep (the paper's Experiments 1 and 2).
@@ -240,12 +240,6 @@ def row(cell: Cell, summary: dict) -> dict:
     }
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    temporary = path.with_name(f".{path.name}.tmp")
-    temporary.write_text(text)
-    os.replace(temporary, path)
-
-
 def write_table(rows: list[dict], out: Path) -> list[Path]:
     """``OUT/robustness.csv`` and ``OUT/robustness.json``, each written atomically."""
     buffer = io.StringIO()
@@ -255,8 +249,8 @@ def write_table(rows: list[dict], out: Path) -> list[Path]:
         outcomes = "; ".join(f"{name} {n}" for name, n in r["outcomes"].items())
         writer.writerow({**r, "outcomes": outcomes} | {k: "" for k in COLUMNS if r[k] is None})
     csv_path, json_path = out / "robustness.csv", out / "robustness.json"
-    _atomic_write(csv_path, buffer.getvalue())
-    _atomic_write(json_path, json.dumps(rows, indent=1, allow_nan=False) + "\n")
+    write_atomically(csv_path, buffer.getvalue())
+    write_atomically(json_path, json.dumps(rows, indent=1, allow_nan=False) + "\n")
     return [csv_path, json_path]
 
 
@@ -304,7 +298,7 @@ def write_figures(rows: list[dict], out: Path, law: str) -> list[Path]:
         axes.set_title(f"towel roll, {law}: {name}", fontsize=10)
         figure.tight_layout()
         path = out / f"robustness_{name}.png"
-        figure.savefig(path, dpi=110)
+        write_with(path, lambda temporary, figure=figure: figure.savefig(temporary, dpi=110))
         plt.close(figure)
         paths.append(path)
     return paths
@@ -354,7 +348,7 @@ def run_sweep(
     write_figures(rows, out, LAW_SPECS.label(law))
     wall = time.perf_counter() - start
     timing = {"wall_s_this_session": wall, "workers": workers, "cells": len(distinct)}
-    _atomic_write(out / "timing.json", json.dumps(timing, indent=1) + "\n")
+    write_atomically(out / "timing.json", json.dumps(timing, indent=1) + "\n")
     return rows
 
 

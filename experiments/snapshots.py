@@ -13,7 +13,7 @@ run's final grasps, and a trial's video.
 - :func:`write_video`: frames to an mp4 (H.264 through ffmpeg, from ``imageio-ffmpeg`` or the
   ``PATH``) or, without ffmpeg or for a ``.gif`` name, an animated GIF (Pillow).
 
-Every file is written atomically (:func:`experiments.records.write_atomically`). Bad input on
+Every file is written atomically (:mod:`graspsim.files`). Bad input on
 the command line is one error line and exit code 2.
 """
 
@@ -33,7 +33,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont, PngImagePlugin
 
 from experiments.cli import OneLineParser, output_path, positive_int
-from experiments.records import write_atomically
+from graspsim.files import write_atomically, write_with
 from graspsim.render import SnapshotObserver, VideoObserver
 from graspsim.trial import TrialConfig, scene_for
 from graspsim.trial.run import robot_config
@@ -398,30 +398,35 @@ def _write_mp4(frames: Iterable[np.ndarray], path: Path, fps: float) -> None:
     first = next(iterator, None)
     if first is None:
         raise SnapshotError("no frames to write")
+    write_with(path, lambda temporary: _encode_mp4(executable, first, iterator, temporary, fps))
+
+
+def _encode_mp4(
+    executable: str, first: np.ndarray, rest: Iterable[np.ndarray], path: Path, fps: float
+) -> None:
+    """Encode ``first`` and the ``rest`` of the frames with ffmpeg into ``path``; SnapshotError
+    if ffmpeg fails."""
     height, width = first.shape[:2]
-    temporary = path.with_name(f".{path.stem}.tmp{path.suffix}")
     command = [
         executable, "-loglevel", "error", "-y",
         "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}", "-r", f"{fps}",
         "-i", "-",
         "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2",
         "-c:v", "libx264", "-pix_fmt", "yuv420p", "-movflags", "+faststart",
-        str(temporary),
+        str(path),
     ]  # fmt: skip
     process = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
     assert process.stdin is not None
     try:
-        for frame in _chain(first, iterator):
+        for frame in _chain(first, rest):
             process.stdin.write(np.ascontiguousarray(frame, dtype=np.uint8).tobytes())
         process.stdin.close()
         error = process.stderr.read().decode(errors="replace") if process.stderr else ""
         if process.wait() != 0:
             raise SnapshotError(f"ffmpeg failed: {error.strip().splitlines()[-1:] or '?'}")
-        temporary.replace(path)
     finally:
         if process.poll() is None:
             process.kill()
-        temporary.unlink(missing_ok=True)
 
 
 def _chain(first: np.ndarray, rest) -> Iterable[np.ndarray]:

@@ -54,6 +54,7 @@ from experiments.cli import (
     output_path,
 )
 from experiments.records import RECORDS, BatchError, finite, read_records
+from graspsim.files import write_atomically
 from graspsim.trial import TrialConfig, TrialRecord, run_trial
 
 #: Record fields a re-run is not expected to reproduce: the wall time, and what the batch adds
@@ -105,19 +106,6 @@ def _writable(path: Path | None, parser: OneLineParser) -> None:
         parser.error(f"folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
         parser.error(f"cannot write in folder {parent}")
-
-
-def _temporary(path: Path) -> Path:
-    """The temporary name a file is written under before it is renamed to ``path``."""
-    return path.with_name(f".{path.stem}.tmp{path.suffix}")
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, then rename it into place: a kill
-    leaves either no file or the whole one."""
-    temporary = _temporary(path)
-    temporary.write_text(text)
-    os.replace(temporary, path)
 
 
 def _configuration_flags(args) -> list[str]:
@@ -210,7 +198,6 @@ def main(argv: list[str] | None = None) -> int:
     else:
         config = config_from_args(parser, args)
         missing = []
-    temporaries = [_temporary(path) for path in (args.out, args.rerun) if path is not None]
     written = []
     try:
         observers = []
@@ -222,13 +209,12 @@ def main(argv: list[str] | None = None) -> int:
         # The files first, then the report: a closed pipe on stdout must not lose them.
         if args.out:
             text = json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n"
-            _write_atomically(args.out, text)
+            write_atomically(args.out, text)
             written.append(f"record: {args.out}")
         if args.rerun:
             from graspsim.recording import write_trace
 
-            write_trace(record, config, _temporary(args.rerun))
-            os.replace(_temporary(args.rerun), args.rerun)
+            write_trace(record, config, args.rerun)
             written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
         if video is not None:
             from experiments.snapshots import write_trial_video
@@ -239,19 +225,13 @@ def main(argv: list[str] | None = None) -> int:
                 if made is None
                 else f"video: {made}" + ("" if made == args.video else " (no ffmpeg: a GIF)")
             )
-    except KeyboardInterrupt:
-        for temporary in temporaries:
-            temporary.unlink(missing_ok=True)
+    except KeyboardInterrupt:  # every file is written whole or not at all (graspsim.files)
         kept = "; ".join(written) if written else "nothing"
         print(f"\ninterrupted: {kept} written", file=sys.stderr)
         return 130
     except OSError as error:
-        for temporary in temporaries:
-            temporary.unlink(missing_ok=True)
         parser.error(f"cannot write {error.filename or 'the output'}: {error.strerror or error}")
     except video_errors as error:
-        for temporary in temporaries:
-            temporary.unlink(missing_ok=True)
         parser.error(f"--video: {error}")
     lines = [_report(record)]
     if settings := _settings(config):

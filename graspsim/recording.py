@@ -23,6 +23,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from graspsim.files import write_with
 from graspsim.scene import Scene
 from graspsim.trial import TrialConfig, TrialRecord, scene_for
 from graspsim.trial.run import robot_config
@@ -84,8 +85,14 @@ def _log_geometry(rec: rr.RecordingStream, scene: Scene, bodies: list[int]) -> N
 
 
 def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> Path:
-    """Write the rerun recording of ``record`` (a trial run with ``config``) to ``path``."""
+    """Write the rerun recording of ``record`` (a trial run with ``config``) to ``path``, whole
+    or not at all (:func:`graspsim.files.write_with`); returns ``path``."""
     path = Path(path)
+    write_with(path, lambda temporary: _record_trace(record, config, temporary))
+    return path
+
+
+def _record_trace(record: TrialRecord, config: TrialConfig, path: Path) -> None:
     scene = scene_for(robot_config(config).object)  # a scaled object's variant, as it ran
     model = scene.model
     data = mujoco.MjData(model)
@@ -162,4 +169,3 @@ def write_trace(record: TrialRecord, config: TrialConfig, path: str | Path) -> P
         rr.TextLog(f"{record.outcome} after {record.ticks} ticks {record.reason}".strip()),
     )
     rec.disconnect()
-    return path

@@ -34,13 +34,14 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from urllib.parse import parse_qsl, urlencode
 
 import mujoco
 import numpy as np
+
+from graspsim.files import write_atomically, write_with
 
 #: File suffixes of a triangle mesh and of an MJCF file.
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
@@ -258,24 +259,10 @@ def convex_pieces(mesh, cache: Path | None = None) -> list[tuple[np.ndarray, np.
         arrays = {"count": np.array(len(pieces))}
         for i, (v, f) in enumerate(pieces):
             arrays[f"v{i}"], arrays[f"f{i}"] = v, f
-        _atomic_write(stored, lambda file: np.savez(file, **arrays), binary=True)
+        stored.parent.mkdir(parents=True, exist_ok=True)
+        # Atomic, under a unique temporary name: concurrent trials may fill the same cache.
+        write_with(stored, lambda temporary: np.savez(temporary, **arrays))
     return pieces
-
-
-def _atomic_write(path: Path, write, binary: bool = False) -> None:
-    """Write ``path`` through a temporary file in its folder and a rename (concurrent trials)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb" if binary else "w") as file:
-            write(file)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)  # as an ordinary file (mkstemp's are private)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def _obj_text(vertices: np.ndarray, faces: np.ndarray) -> str:
@@ -329,7 +316,7 @@ def write_mesh_object(
         moved = vertices @ transform[:3, :3].T + transform[:3, 3]
         files[f"{name}_piece_{i}.obj"] = _obj_text(moved, faces)
     for file_name, text in files.items():
-        _atomic_write(folder / file_name, lambda file, text=text: file.write(text))
+        write_atomically(folder / file_name, text)
     meshes = "\n".join(f'    <mesh name="{Path(f).stem}" file="{f}"/>' for f in files)
     pieces_xml = "\n".join(
         f'      <geom name="{name}_piece_{i}" mesh="{name}_piece_{i}" class="{name}_collision"/>'
@@ -372,7 +359,7 @@ def write_mesh_object(
 </mujoco>
 """
     xml = folder / f"{name}.xml"
-    _atomic_write(xml, lambda file: file.write(text))
+    write_atomically(xml, text)
     return xml
 
 

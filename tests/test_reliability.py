@@ -35,7 +35,7 @@ from controllers import LAWS
 from experiments import records as record_files
 from experiments import towel_roll
 from experiments.batch import run_batch
-from experiments.records import CRASH_REASON, RECORDS, read_records, write_atomically
+from experiments.records import CRASH_REASON, RECORDS, read_records
 from experiments.summary import Experiment
 from graspsim.model_files import OBJECTS
 from graspsim.trial import OUTCOMES, TrialConfig, TrialRecord
@@ -373,22 +373,7 @@ def test_a_worker_killed_twice_from_outside_is_retried_by_resume(tmp_path, monke
     assert (out / RECORDS).read_bytes() == lines
 
 
-# -- atomic files -----------------------------------------------------------------------------
-
-
-def test_an_atomic_write_that_fails_leaves_the_old_file(tmp_path, monkeypatch):
-    path = tmp_path / "summary.json"
-    path.write_text("old\n")
-
-    def replace(source, target):
-        raise OSError(28, os.strerror(28))
-
-    monkeypatch.setattr(record_files.os, "replace", replace)
-    with pytest.raises(OSError) as error:
-        write_atomically(path, "new\n")
-    assert error.value.filename == str(path)
-    assert path.read_text() == "old\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]  # no temporary left
+# -- atomic files (the writer itself: tests/test_files.py) -------------------------------------
 
 
 def test_a_run_leaves_no_temporary_files(tmp_path, monkeypatch):

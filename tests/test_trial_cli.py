@@ -151,7 +151,8 @@ def test_an_interrupted_trace_leaves_no_file(tmp_path, capsys, monkeypatch):
         path.write_bytes(b"half a trace")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(graspsim.recording, "write_trace", interrupted)
+    # The recording itself is interrupted: write_trace's atomic write must clean up after it.
+    monkeypatch.setattr(graspsim.recording, "_record_trace", interrupted)
     out, trace = tmp_path / "record.json", tmp_path / "trace.rrd"
     argv = ["--max-ticks", "3", "--set", "validate=false", "--out", str(out)]
     assert trial_command.main([*argv, "--rerun", str(trace)]) == 130
