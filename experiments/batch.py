@@ -72,7 +72,7 @@ from graspsim.files import write_json
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.trial import TrialConfig
 
-__all__ = ["BatchError", "main", "run_batch"]
+__all__ = ["BatchError", "run_batch"]
 
 
 def _prepare(out: Path, config_json: dict, seed: int, resume: bool) -> list[dict]:
@@ -271,29 +271,15 @@ def run_batch(
     return summary
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m experiments.batch --regenerate-references``: the older name of
-    ``python -m experiments.regression --regenerate`` (the batch itself is a library)."""
-    from experiments.cli import OneLineParser, add_workers_argument
-    from experiments.regression import main as regression_main
-
-    parser = OneLineParser(
-        prog="python -m experiments.batch",
-        description="The experiments' batch runner. Run experiments with experiments.towel_roll, "
-        "experiments.bottles or experiments.compare; this command regenerates the regression "
-        "references (as python -m experiments.regression --regenerate).",
-    )
-    parser.add_argument(
-        "--regenerate-references",
-        action="store_true",
-        help="rerun the reference runs and overwrite tests/reference/*.json of the checkout",
-    )
-    add_workers_argument(parser, default=2)
-    args = parser.parse_args(argv)
-    if not args.regenerate_references:
-        parser.error("nothing to do: pass --regenerate-references (see --help)")
-    return regression_main(["--regenerate", "--workers", str(args.workers)])
+#: What ``python -m experiments.batch`` says: the batch is a library, not a command (its
+#: ``--regenerate-references`` alias is gone: the regression command regenerates them).
+NOT_A_COMMAND = (
+    "error: experiments.batch is the batch library, not a command: run experiments with "
+    "python -m experiments.towel_roll, experiments.bottles or experiments.compare, and "
+    "regenerate the regression references with python -m experiments.regression --regenerate"
+)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    print(NOT_A_COMMAND, file=sys.stderr)
+    sys.exit(2)

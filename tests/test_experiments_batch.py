@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -190,15 +192,24 @@ def test_resume_refuses_another_configuration(tmp_path, capsys, monkeypatch):
         (towel_roll.main, ["--seed", "-1"]),
         (compare.main, ["--trials", "0"]),
         (compare.main, ["--trials", "100001"]),
-        (batch.main, []),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, main, argv):
     with pytest.raises(SystemExit) as exit_info:
-        main([*argv, "--out", str(tmp_path / "out")] if main is not batch.main else argv)
+        main([*argv, "--out", str(tmp_path / "out")])
     assert exit_info.value.code == 2
     assert "error" in _one_error_line(capsys)
     assert not (tmp_path / "out").exists()
+
+
+def test_the_batch_library_is_not_a_command():
+    """``python -m experiments.batch``: one line naming the commands, exit code 2."""
+    done = subprocess.run(
+        [sys.executable, "-m", "experiments.batch"], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.strip() == batch.NOT_A_COMMAND
+    assert "experiments.regression --regenerate" in done.stderr
 
 
 @pytest.mark.parametrize("main", [towel_roll.main, compare.main])
@@ -223,7 +234,7 @@ def test_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys):
 
 
 def test_help_explains_every_flag(capsys):
-    for main in (towel_roll.main, bottles.main, compare.main, batch.main):
+    for main in (towel_roll.main, bottles.main, compare.main):
         with pytest.raises(SystemExit) as exit_info:
             main(["--help"])
         assert exit_info.value.code == 0
@@ -240,7 +251,6 @@ def test_help_explains_every_flag(capsys):
         "--quiet",
         "--contacts",
         "--object",
-        "--regenerate-references",
     ):
         assert flag in text
 
