@@ -140,7 +140,7 @@ def _to_run(record: dict | None, rerun: bool, snapshot_dir: Path | None = None) 
     if record is None or is_crash(record):
         return True
     if snapshot_dir is not None:
-        from experiments.snapshots import snapshot_path
+        from graspsim.media.snapshots import snapshot_path
 
         if (
             "snapshot_error" in record
@@ -191,7 +191,7 @@ def run_batch(
     ``executor`` runs the trials (default :func:`experiments.pool.run_trials`, a process pool;
     any :class:`experiments.pool.TrialRunner`). ``snapshots``: each trial's start and final
     grasp pictured in ``out/snapshots`` and a contact sheet of the final grasps,
-    ``out/contact_sheet.png`` (:mod:`experiments.snapshots`).
+    ``out/contact_sheet.png`` (:mod:`graspsim.media.snapshots`).
 
     Raises BatchError for a bad experiment, a bad output folder or a corrupt log before any
     trial runs; for a record or a file that cannot be written (a full disk) after keeping every
@@ -257,7 +257,7 @@ def run_batch(
                 out / "orientation.png", lambda: write_figures(summary, ordered, out), log_path
             )
         if snapshot_dir is not None and any(snapshot_dir.glob("seed_*_final.png")):
-            from experiments.snapshots import CONTACT_SHEET, write_contact_sheet
+            from graspsim.media.snapshots import CONTACT_SHEET, write_contact_sheet
 
             _write_output(out / CONTACT_SHEET, lambda: write_contact_sheet(out), log_path)
     if rerun:

@@ -100,12 +100,12 @@ def run_one(
     ``error`` one when the law could not be loaded here, or raised outside the control loop).
 
     ``trace``: a rerun trace file (a failure is the record's ``trace_error``); ``snapshots``: a
-    folder for the trial's start and final pictures (:mod:`experiments.snapshots`; a failure is
+    folder for the trial's start and final pictures (:mod:`graspsim.media.snapshots`; a failure is
     the record's ``snapshot_error``)."""
     start = time.perf_counter()
     observers = []
     if snapshots is not None:
-        from experiments.snapshots import snapshot_observers
+        from graspsim.media.snapshots import snapshot_observers
 
         observers = snapshot_observers(snapshots)
     try:
@@ -121,7 +121,7 @@ def run_one(
         return failure_record(config, seed, reason, time.perf_counter() - start)
     result = finite(record.to_json(with_history=True))
     if snapshots is not None:
-        from experiments.snapshots import save_snapshots
+        from graspsim.media.snapshots import save_snapshots
 
         save_snapshots(observers, result, snapshots, config)
     if trace is not None:

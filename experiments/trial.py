@@ -182,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     video = None
     video_errors: tuple[type[Exception], ...] = ()
     if args.video is not None:
-        from experiments.snapshots import SnapshotError, video_path
+        from graspsim.media.snapshots import SnapshotError
+        from graspsim.media.video import video_path
         from graspsim.render import RenderError
 
         video_errors = (SnapshotError, RenderError)
@@ -217,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
             write_trace(record, config, args.rerun)
             written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
         if video is not None:
-            from experiments.snapshots import write_trial_video
+            from graspsim.media.video import write_trial_video
 
             made = write_trial_video(observers[0], _json_record(record), video, config.control_hz)
             written.append(

@@ -1,5 +1,5 @@
 """Offscreen pictures (graspsim.render), the snapshot files and contact sheet, videos
-(experiments.snapshots) and the viewer command without a display (experiments.view).
+(graspsim.media, experiments.snapshots) and the viewer command without a display (experiments.view).
 
 Offscreen GL (EGL, or OSMesa) is available on the machines these tests run on, CI's included:
 a render that fails here is a failure, never a skip.
@@ -17,9 +17,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from experiments import snapshots, view
+from experiments import snapshots as snapshot_command
+from experiments import view
 from experiments.records import finite
 from graspsim import render
+from graspsim.media import snapshots
+from graspsim.media import video as videos
 from graspsim.scene import SceneConfig, build_scene
 from graspsim.trial import TrialConfig, TrialObserver, run_trial
 
@@ -217,12 +220,12 @@ def test_contact_sheet_grid_and_colours(tmp_path):
 
 def test_contact_sheet_command(tmp_path):
     _fake_run(tmp_path / snapshots.SNAPSHOTS, {2: "converged", 5: "timeout"})
-    assert snapshots.main([str(tmp_path)]) == 0
+    assert snapshot_command.main([str(tmp_path)]) == 0
     assert (tmp_path / snapshots.CONTACT_SHEET).exists()
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(SystemExit) as exit_info:
-        snapshots.main([str(empty)])
+        snapshot_command.main([str(empty)])
     assert exit_info.value.code == 2
 
 
@@ -232,7 +235,7 @@ def _frames(count: int = 3, size: tuple[int, int] = (48, 64)) -> list[np.ndarray
 
 
 def test_gif_writer(tmp_path):
-    path = snapshots.write_video(_frames(), tmp_path / "clip.gif", fps=10)
+    path = videos.write_video(_frames(), tmp_path / "clip.gif", fps=10)
     assert path == tmp_path / "clip.gif"
     with Image.open(path) as image:
         assert (image.n_frames, image.size) == (3, (64, 48))
@@ -240,22 +243,22 @@ def test_gif_writer(tmp_path):
 
 
 def test_mp4_without_ffmpeg_becomes_a_gif(tmp_path, monkeypatch):
-    monkeypatch.setattr(snapshots, "ffmpeg", lambda: None)
-    assert snapshots.video_path(tmp_path / "clip.mp4") == tmp_path / "clip.gif"
-    path = snapshots.write_video(_frames(), tmp_path / "clip.mp4")
+    monkeypatch.setattr(videos, "ffmpeg", lambda: None)
+    assert videos.video_path(tmp_path / "clip.mp4") == tmp_path / "clip.gif"
+    path = videos.write_video(_frames(), tmp_path / "clip.mp4")
     assert path == tmp_path / "clip.gif"
     with Image.open(path) as image:
         assert image.n_frames == 3
     with pytest.raises(snapshots.SnapshotError):
-        snapshots.video_path(tmp_path / "clip.avi")
+        videos.video_path(tmp_path / "clip.avi")
 
 
-@pytest.mark.skipif(snapshots.ffmpeg() is None, reason="no ffmpeg here (mp4 is optional)")
+@pytest.mark.skipif(videos.ffmpeg() is None, reason="no ffmpeg here (mp4 is optional)")
 def test_mp4_writer(tmp_path):
-    path = snapshots.write_video(_frames(5), tmp_path / "clip.mp4")
+    path = videos.write_video(_frames(5), tmp_path / "clip.mp4")
     assert path.suffix == ".mp4" and path.stat().st_size > 0
     probe = subprocess.run(
-        [snapshots.ffmpeg(), "-v", "error", "-i", str(path), "-f", "null", "-"],
+        [videos.ffmpeg(), "-v", "error", "-i", str(path), "-f", "null", "-"],
         capture_output=True,
         text=True,
     )
@@ -265,7 +268,7 @@ def test_mp4_writer(tmp_path):
 def test_trial_video(observed, tmp_path):
     record, _, video = observed
     assert [state.tick for state in video.kept()] == [0, 10, 20, 30]
-    path = snapshots.write_trial_video(
+    path = videos.write_trial_video(
         video, finite(record.to_json()), tmp_path / "trial.gif", CONFIG.control_hz
     )
     with Image.open(path) as image:
