@@ -35,39 +35,71 @@ class Collisions:
     culprits: tuple[str, ...] = ()
 
 
-def true_contacts(scene: Scene) -> TrueContacts:
-    """Fingertip-object contacts from ``data.contact`` and ``mj_contactForce``."""
+@dataclass(frozen=True)
+class TipContacts:
+    """The fingertip-object contacts of one moment as MuJoCo holds them, read and not yet
+    combined (:func:`combine_tip_contacts`): per fingertip-object contact its row in ``frames``
+    and ``points`` (which hold every contact of the moment: one copy is cheaper than picking),
+    its finger, its sign (+1 when the object is the contact's ``geom[0]``, the normal pointing
+    object -> tip) and its force in the contact frame (``mj_contactForce``, 6 numbers); the
+    frames hold 9 numbers a contact, the normal first, the points are in the world frame."""
+
+    rows: list[int]
+    fingers: list[int]
+    signs: list[float]
+    local: np.ndarray
+    frames: np.ndarray
+    points: np.ndarray
+
+
+def read_tip_contacts(scene: Scene) -> TipContacts:
+    """Copy the fingertip-object contacts out of ``data.contact`` with their forces: the part of
+    :func:`true_contacts` that reads MuJoCo (a record that keeps them combines them later)."""
     model, data = scene.model, scene.data
-    tip_geoms = scene.robot.tip_geoms
-    k = len(tip_geoms)
+    if not data.ncon:
+        return TipContacts([], [], [], np.zeros((0, 6)), np.zeros((0, 9)), np.zeros((0, 3)))
+    contact = data.contact
+    sides, finger_of = scene.tip_object_sides, scene.robot.finger_of_geom
+    rows, fingers, signs = [], [], []
+    for c, (g0, g1) in enumerate(contact.geom.tolist()):
+        side = sides[g0][g1]
+        if side:  # +1: the object is geom[0], the tip geom[1] (the normal points object -> tip)
+            rows.append(c)
+            fingers.append(int(finger_of[g1 if side > 0 else g0]))
+            signs.append(float(side))
+    local = np.zeros((len(rows), 6))
+    for i, c in enumerate(rows):
+        mujoco.mj_contactForce(model, data, c, local[i])
+    return TipContacts(rows, fingers, signs, local, contact.frame.copy(), contact.pos.copy())
+
+
+def combine_tip_contacts(tips: TipContacts, fingers: int) -> TrueContacts:
+    """Per finger (of ``fingers``): the force-weighted contact point, the outward object normal,
+    the total force the object applies to the fingertip, whether it touches."""
+    k = fingers
     weighted_pos = np.zeros((k, 3))
     normal_sum = np.zeros((k, 3))
     forces = np.zeros((k, 3))
     weight = np.zeros(k)
-    if data.ncon:
-        geoms = data.contact.geom[: data.ncon]
-        object_mask, tip_mask = scene.object_geom_mask, scene.robot.tip_geom_mask
-        # sign +1: object is geom[0], the tip geom[1] (the normal points object -> tip).
-        forward = object_mask[geoms[:, 0]] & tip_mask[geoms[:, 1]]
-        backward = object_mask[geoms[:, 1]] & tip_mask[geoms[:, 0]]
-        local = np.zeros(6)
-        finger_of = scene.robot.finger_of_geom
-        for c in np.flatnonzero(forward | backward).tolist():
-            sign = 1.0 if forward[c] else -1.0
-            finger = int(finger_of[geoms[c, 1] if forward[c] else geoms[c, 0]])
-            mujoco.mj_contactForce(model, data, c, local)
-            frame = data.contact.frame[c].reshape(3, 3)
-            # The solver's force acts on geom[1] along +normal; the tip is geom[1] if sign = +1.
-            forces[finger] += sign * (frame.T @ local[:3])
-            w = max(local[0], 1e-9)
-            weighted_pos[finger] += w * data.contact.pos[c]
-            normal_sum[finger] += w * sign * frame[0]
-            weight[finger] += w
+    for i, (row, finger, sign) in enumerate(zip(tips.rows, tips.fingers, tips.signs, strict=True)):
+        local = tips.local[i]
+        frame = tips.frames[row].reshape(3, 3)
+        # The solver's force acts on geom[1] along +normal; the tip is geom[1] if sign = +1.
+        forces[finger] += sign * (frame.T @ local[:3])
+        w = max(local[0], 1e-9)
+        weighted_pos[finger] += w * tips.points[row]
+        normal_sum[finger] += w * sign * frame[0]
+        weight[finger] += w
     touching = weight > 0
     positions = np.where(touching[:, None], weighted_pos / np.maximum(weight, 1e-12)[:, None], 0)
     norms = np.linalg.norm(normal_sum, axis=1, keepdims=True)
     normals = np.where(touching[:, None], normal_sum / np.maximum(norms, 1e-12), 0)
     return TrueContacts(positions, normals, forces, touching)
+
+
+def true_contacts(scene: Scene) -> TrueContacts:
+    """Fingertip-object contacts from ``data.contact`` and ``mj_contactForce``."""
+    return combine_tip_contacts(read_tip_contacts(scene), len(scene.robot.tip_geoms))
 
 
 def collisions(scene: Scene) -> Collisions:
@@ -126,41 +158,107 @@ OBJECT_MOTION_FIELDS = {
 class ObjectMotion:
     """How the object moved from a start (the control start): for the record only.
 
-    :meth:`update` once per tick keeps the largest tilt and translation, and the net force the
-    fingertips apply to the object (horizontal part, the part its support resists by friction
-    and its footprint); :meth:`to_json` gives the translation (m), tilt (rad, the angle between
-    the object's major axis now and at the start), yaw (rad, about the start's major axis), the
+    Once per tick, :meth:`observe` (or :meth:`update`, which also takes the tick's contacts)
+    keeps the largest tilt and translation, and :meth:`pushed` the net force the fingertips
+    apply to the object (horizontal part, the part its support resists by friction and its
+    footprint); :meth:`to_json` gives the translation (m), tilt (rad, the angle between the
+    object's major axis now and at the start), yaw (rad, about the start's major axis), the
     largest tilt and translation, ``tipped`` (largest tilt > 20° or largest translation > 2 cm:
     :meth:`over`) and the net-force figures (N).
     """
+
+    #: How far inside both limits (rad of tilt as a cosine, m) a pose's plain-float bound must
+    #: keep for its exact figures to wait (:meth:`observe`): far more than their last bits.
+    BOUND_MARGIN = 1e-9
 
     def __init__(self, scene: Scene) -> None:
         self.scene = scene
         data, body = scene.data, scene.object_body
         self.position0 = data.xpos[body].copy()
         self.rotation0 = data.xmat[body].reshape(3, 3).copy()
-        self.max_tilt = 0.0
-        self.max_translation = 0.0
+        self._max_tilt = 0.0
+        self._max_translation = 0.0
         self.net_forces: list[float] = []
+        # Poses observed inside the bound, their exact figures not yet taken (:meth:`settle`).
+        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self._start = self.position0.tolist()
+        self._axis0 = self.rotation0[:, 2].tolist()
+        self._cos_bound = float(np.cos(TIPPED_TILT)) + self.BOUND_MARGIN
+        self._distance_bound = (MOVED_DISTANCE - self.BOUND_MARGIN) ** 2
 
-    def _tilt(self) -> float:
-        axis = self.scene.data.xmat[self.scene.object_body].reshape(3, 3)[:, 2]
+    @property
+    def max_tilt(self) -> float:
+        """The largest tilt so far (rad)."""
+        self.settle()
+        return self._max_tilt
+
+    @property
+    def max_translation(self) -> float:
+        """The largest translation so far (m)."""
+        self.settle()
+        return self._max_translation
+
+    def _tilt(self, rotation: np.ndarray | None = None) -> float:
+        if rotation is None:
+            rotation = self.scene.data.xmat[self.scene.object_body]
+        axis = rotation.reshape(3, 3)[:, 2]
         return float(np.arccos(np.clip(axis @ self.rotation0[:, 2], -1.0, 1.0)))
 
-    def _translation(self) -> float:
-        return float(np.linalg.norm(self.scene.data.xpos[self.scene.object_body] - self.position0))
+    def _translation(self, position: np.ndarray | None = None) -> float:
+        if position is None:
+            position = self.scene.data.xpos[self.scene.object_body]
+        return float(np.linalg.norm(position - self.position0))
 
     def update(self, truth: TrueContacts) -> None:
-        self.max_tilt = max(self.max_tilt, self._tilt())
-        self.max_translation = max(self.max_translation, self._translation())
-        net = -truth.forces.sum(axis=0)  # the fingertips' force on the object
+        """One tick: the object's pose now (:meth:`moved`) and the fingertips' forces
+        (:meth:`pushed`)."""
+        self.moved()
+        self.pushed(truth.forces)
+
+    def observe(self) -> None:
+        """One tick of the object's pose, as :meth:`moved` but cheaply: the pose is kept, and
+        its exact tilt and translation are worked out at once only when a plain-float bound
+        cannot keep it :attr:`BOUND_MARGIN` inside both limits (then with every pose kept
+        before it, in order); the others wait for :meth:`settle`. :meth:`over` is exact
+        either way (a pose inside the bound cannot cross a limit), and so is every figure."""
+        data, body = self.scene.data, self.scene.object_body
+        position, rotation = data.xpos[body].copy(), data.xmat[body].copy()
+        self._pending.append((position, rotation))
+        (x, y, z), (x0, y0, z0) = position.tolist(), self._start
+        r = rotation.tolist()  # row-major: the major axis (z) is the third column
+        a0, a1, a2 = self._axis0
+        cosine = r[2] * a0 + r[5] * a1 + r[8] * a2
+        distance = (x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2
+        if not (cosine >= self._cos_bound and distance <= self._distance_bound):
+            self.settle()
+
+    def settle(self) -> None:
+        """Take the exact figures of the poses :meth:`observe` kept, in tick order."""
+        for position, rotation in self._pending:
+            self.moved(position, rotation)
+        self._pending.clear()
+
+    def moved(self, position: np.ndarray | None = None, rotation: np.ndarray | None = None) -> None:
+        """Keep the largest tilt and translation: of the object's pose now, or of one read
+        earlier (``position``: its ``xpos``, ``rotation``: its ``xmat``, 9 numbers), in tick
+        order."""
+        self._max_tilt = max(self._max_tilt, self._tilt(rotation))
+        self._max_translation = max(self._max_translation, self._translation(position))
+
+    def pushed(self, forces: np.ndarray) -> None:
+        """Keep the horizontal part of the net force of the fingertips' ``forces`` (per finger,
+        the object's force on each tip, :attr:`TrueContacts.forces`) on the object."""
+        net = -forces.sum(axis=0)  # the fingertips' force on the object
         self.net_forces.append(float(np.hypot(net[0], net[1])))
 
     def over(self) -> bool:
-        """Whether the object has tipped past 20° or moved more than 2 cm so far."""
-        return self.max_tilt > TIPPED_TILT or self.max_translation > MOVED_DISTANCE
+        """Whether the object has tipped past 20° or moved more than 2 cm so far (the poses
+        still waiting for :meth:`settle` are inside both limits)."""
+        return self._max_tilt > TIPPED_TILT or self._max_translation > MOVED_DISTANCE
 
     def to_json(self) -> dict:
+        """The figures of the motion so far (the fields of :data:`OBJECT_MOTION_FIELDS`)."""
+        self.settle()
         data, body = self.scene.data, self.scene.object_body
         rotation = data.xmat[body].reshape(3, 3)
         relative = self.rotation0.T @ rotation

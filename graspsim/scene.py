@@ -77,6 +77,17 @@ class Scene:
         )
         return pairs | pairs.T
 
+    @functools.cached_property
+    def tip_object_sides(self) -> list[list[int]]:
+        """``[ngeom][ngeom]``: +1 where ``geom[0]`` is the object's and ``geom[1]`` a fingertip
+        pad's (the contact normal points object -> tip), -1 for the reverse, 0 for any other
+        pair; the ground truth's per-tick read looks its few contacts up here (Python lists:
+        numpy's per-call cost exceeds the lookups)."""
+        tips, on_object = self.robot.tip_geom_mask, self.object_geom_mask
+        forward = on_object[:, None] & tips[None, :]
+        backward = tips[:, None] & on_object[None, :]
+        return np.where(forward, 1, np.where(backward, -1, 0)).tolist()
+
     def hold_object(self, held: bool) -> None:
         """Switch the weld that keeps the object in place (off for the lift test)."""
         self.data.eq_active[self.object_hold_eq] = held

@@ -14,7 +14,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from graspsim.ground_truth import Collisions, collisions, object_axis, true_contacts
+from graspsim.ground_truth import (
+    Collisions,
+    collisions,
+    combine_tip_contacts,
+    object_axis,
+    read_tip_contacts,
+    true_contacts,
+)
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cells import FingertipLoadCells
 from graspsim.posing import palm_over_object, place_palm
@@ -80,6 +87,27 @@ def test_true_contacts_do_not_depend_on_the_contact_order(gripping):
     mujoco.mju_rotVecQuat(axis, np.array([0.0, 0.0, 1.0]), data.xquat[scene.object_body])
     np.testing.assert_allclose(object_axis(scene), axis, atol=1e-12)
     assert axis[2] > 0.99
+
+
+def test_tip_contacts_read_now_and_combined_later_are_the_true_contacts_of_then(gripping):
+    """The record reads each tick's fingertip contacts as the tick ends and combines them after
+    the last tick: what it reads are copies, so the combination is the true contacts of the
+    moment read, bit for bit, whatever MuJoCo's arrays hold since (here every contact's frame,
+    point and force overwritten)."""
+    scene, _ = gripping
+    data = scene.data
+    now = true_contacts(scene)
+    read = read_tip_contacts(scene)
+    assert sorted(set(read.fingers)) == [0, 2] and len(read.rows) == len(read.signs)
+    saved = data.contact.frame.copy(), data.contact.pos.copy(), data.efc_force.copy()
+    try:
+        data.contact.frame[:], data.contact.pos[:], data.efc_force[:] = 0.0, 1.0, 7.0
+        later = combine_tip_contacts(read, len(scene.robot.tip_geoms))
+    finally:
+        data.contact.frame[:], data.contact.pos[:], data.efc_force[:] = saved
+    for name in ("positions", "normals", "forces", "touching"):
+        np.testing.assert_array_equal(getattr(later, name), getattr(now, name))
+    assert later.touching.tolist() == [True, False, True]
 
 
 def test_true_contacts_agree_with_the_load_cells_and_the_pads(gripping):

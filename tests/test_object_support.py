@@ -15,7 +15,7 @@ import pytest
 from graspsim.contact_quality import contact_quality
 from graspsim.contact_sensing import SensedContacts
 from graspsim.fingerprint import platform_fingerprint
-from graspsim.ground_truth import ObjectMotion, TrueContacts
+from graspsim.ground_truth import MOVED_DISTANCE, ObjectMotion, TrueContacts
 from graspsim.scene import SceneConfig, build_scene
 from graspsim.trial.force_schedule import (
     RISE,
@@ -123,6 +123,54 @@ def test_a_pushed_object_is_a_tipped_trial():
     motion.update(truth)
     stop = check_tipped(motion)
     assert stop is not None and "tilted 25°" in stop.reason
+
+
+def _place(scene, shift_x: float, tilt_deg: float) -> None:
+    """The free object moved ``shift_x`` (m) along x from its start and tilted about y."""
+    model, data = scene.model, scene.data
+    adr = model.jnt_qposadr[model.body_jntadr[scene.object_body]]
+    data.qpos[adr : adr + 7] = model.qpos0[adr : adr + 7]
+    data.qpos[adr] += shift_x
+    quat = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(quat, [0, 1, 0], np.radians(tilt_deg))
+    mujoco.mju_mulQuat(quat, quat, model.qpos0[adr + 3 : adr + 7].copy())
+    data.qpos[adr + 3 : adr + 7] = quat
+    mujoco.mj_kinematics(model, data)
+
+
+def test_observed_poses_give_the_exact_figures_and_the_same_tipped_stop():
+    """:meth:`ObjectMotion.observe` (the trial's per-tick call) leaves the exact figures of a
+    pose well inside both limits for later: the tipped stop fires on the same pose as with every
+    figure taken at once (:meth:`ObjectMotion.moved`), its reason names the largest tilt of a
+    pose left for later, and the record's figures are the same bit for bit. A pose nearer a
+    limit than the bound's margin is decided on its exact figures: 2 cm + 0.1 µm is over."""
+    scene = build_scene(SceneConfig(object="towel_roll"))
+    scene.reset()
+    scene.hold_object(False)
+    observed, exact = ObjectMotion(scene), ObjectMotion(scene)
+    # A 12° tilt in place, back to 5° pushed 15 mm (all inside: not tipped), then 25 mm.
+    poses = [(0.0, 12.0), (0.015, 5.0), (0.025, 5.0)]
+    stops = []
+    for shift, tilt in poses:
+        _place(scene, shift, tilt)
+        observed.observe()
+        exact.moved()
+        stops.append((check_tipped(observed), check_tipped(exact)))
+    assert [a is None for a, _ in stops] == [b is None for _, b in stops] == [True, True, False]
+    stop, reference = stops[-1]
+    assert stop == reference and stop.outcome == Outcome.TIPPED
+    assert stop.reason == "object tilted 12°, moved 25 mm"
+    assert observed.to_json() == exact.to_json()
+    assert math.degrees(observed.max_tilt) == pytest.approx(12.0, abs=1e-9)
+    # At the translation limit, closer than the margin: the exact figure decides.
+    for beyond, tipped in ((-1e-7, False), (1e-7, True)):
+        scene.reset()
+        scene.hold_object(False)
+        motion = ObjectMotion(scene)
+        _place(scene, MOVED_DISTANCE + beyond, 0.0)
+        motion.observe()
+        assert (check_tipped(motion) is not None) is tipped
+        assert motion.max_translation == pytest.approx(MOVED_DISTANCE + beyond, abs=1e-12)
 
 
 def test_object_motion_reports_translation_tilt_yaw_and_tipping():

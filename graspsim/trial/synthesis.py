@@ -13,7 +13,7 @@ import numpy as np
 from controllers import LawSpec, distribute_velocities
 from graspsim.contact_sensing import SensedContacts
 from graspsim.grasp_contacts import grasp_contacts
-from graspsim.ground_truth import ObjectMotion, true_contacts
+from graspsim.ground_truth import ObjectMotion, TipContacts, combine_tip_contacts, read_tip_contacts
 from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.robot_index import FINGERS
 from graspsim.trial.outcome import Outcome, check_stop, check_tipped
@@ -78,6 +78,7 @@ def synthesize(
     blocked_from = np.inf
     clock = time.perf_counter
     motion = ObjectMotion(robot.scene)
+    log = _TruthLog()
     for observer in observers:
         observer.control_started(robot.model, robot.data)
     for tick in range(1, cfg.max_ticks + 1):
@@ -122,9 +123,10 @@ def synthesize(
         ctrl_before = robot.data.ctrl.copy() if observers else None
         robot.step()
         physics_at = clock()
-        _record(robot, result, sensed, velocities, eps_f_now, eps_m_now, size, mode, motion)
+        _record(robot, result, sensed, velocities, eps_f_now, eps_m_now, mode, log)
         # Check: the stop check, then convergence, joint-limit stall, blocked.
         outcome, reason = None, ""
+        motion.observe()  # exact for the tipped check, cheap while the object keeps well inside
         stop = check_stop(robot.scene)
         if stop is None and not cfg.hold_object:
             stop = check_tipped(motion)
@@ -176,7 +178,7 @@ def synthesize(
         if outcome is not None:
             result.outcome, result.ticks, result.reason = outcome, tick, reason
             break
-    result.object_motion = motion.to_json()
+    _finish_record(robot, result, size, motion, log)
     return result
 
 
@@ -197,6 +199,16 @@ def curvature_error(estimated: np.ndarray, analytic: np.ndarray, active: np.ndar
     return float(np.median(errors))
 
 
+class _TruthLog:
+    """What the record needs of each tick's ground truth, read cheaply as the tick ends (the
+    fingertip-object contacts as MuJoCo holds them, the state) beside the tick's trace entry;
+    :func:`_finish_record` combines it after the last tick."""
+
+    def __init__(self) -> None:
+        self.contacts: list[TipContacts] = []
+        self.qpos: list[np.ndarray] = []
+
+
 def _record(
     robot: TrialRobot,
     result: SynthesisResult,
@@ -204,23 +216,14 @@ def _record(
     commanded: np.ndarray,
     eps_f: float,
     eps_m: float,
-    size: float,
     mode: str,
-    motion: ObjectMotion,
+    log: _TruthLog,
 ) -> None:
-    """The tick's history (sensed and true residuals) and trace entry (ground truth, for the
-    record only)."""
-    truth = true_contacts(robot.scene)
-    motion.update(truth)
-    grasp = grasp_contacts(
-        truth.positions, truth.normals, truth.touching, robot.config.contacts, size
-    )
-    true_f, true_m = grasp.residuals() if grasp else (np.nan, np.nan)
+    """The tick's sensed residuals and trace entry, and the ground truth it keeps for the
+    record (:class:`_TruthLog`, combined by :func:`_finish_record`)."""
     history = result.history
     history["eps_f_sensed"].append(float(eps_f))
     history["eps_m_sensed"].append(float(eps_m))
-    history["eps_f_true"].append(float(true_f))
-    history["eps_m_true"].append(float(true_m))
     result.trace.append(
         {
             "sensed_positions": sensed.positions.copy(),
@@ -232,10 +235,35 @@ def _record(
             "avoidance_rows": robot.avoidance_rows,
             "mode": mode,
             "force_setpoint": robot.schedule.effective,
-            "true_positions": truth.positions,
-            "true_normals": truth.normals,
-            "true_touching": truth.touching,
-            "true_forces": truth.forces,
-            "qpos": robot.data.qpos.copy(),
         }
     )
+    log.contacts.append(read_tip_contacts(robot.scene))
+    log.qpos.append(robot.data.qpos.copy())
+
+
+def _finish_record(
+    robot: TrialRobot,
+    result: SynthesisResult,
+    size: float,
+    motion: ObjectMotion,
+    log: _TruthLog,
+) -> None:
+    """After the last tick: every tick's true contacts (into its trace entry), their grouping's
+    residuals (the history's ``eps_f_true``, ``eps_m_true``), the fingertips' net force on the
+    object and the object's motion (its poses' exact figures, :meth:`ObjectMotion.settle`)."""
+    cfg = robot.config
+    fingers = len(robot.scene.robot.tip_geoms)
+    history = result.history
+    for index, frame in enumerate(result.trace):
+        truth = combine_tip_contacts(log.contacts[index], fingers)
+        motion.pushed(truth.forces)
+        grasp = grasp_contacts(truth.positions, truth.normals, truth.touching, cfg.contacts, size)
+        true_f, true_m = grasp.residuals() if grasp else (np.nan, np.nan)
+        history["eps_f_true"].append(float(true_f))
+        history["eps_m_true"].append(float(true_m))
+        frame["true_positions"] = truth.positions
+        frame["true_normals"] = truth.normals
+        frame["true_touching"] = truth.touching
+        frame["true_forces"] = truth.forces
+        frame["qpos"] = log.qpos[index]
+    result.object_motion = motion.to_json()
