@@ -1,13 +1,20 @@
-"""Where a control tick's time goes, function by function (CPU time of this thread).
+"""Where a control tick's time goes, function by function (CPU time of this thread), against
+each function's budget.
 
     python benchmarks/profile_tick.py [--seeds 17 3] [--no-avoidance]
 
 Wraps the functions of the per-tick path in this process with a CPU-time counter (the trial's
 code is not changed; each wrapper costs about a microsecond, so nested figures include their
 children's wrappers) and runs towel-roll trials of the given seeds after a warm-up trial. Prints,
-per control tick, the CPU time spent in each function and how often it is called, largest first.
-Nested functions are indented under the phase of the tick that calls them (``track`` holds the
-hybrid layer: ``assemble`` with the tasks and limits, then ``solve_problem``).
+per control tick of synthesis, the CPU time spent in each function during synthesis, its budget
+(``BUDGETS``, docs/results.md) and how often it is called, in the order of a tick. Nested
+functions are indented under the phase of the tick that calls them (``track`` holds the hybrid
+layer: ``assemble`` with the tasks and limits, then ``solve_problem``); the calls the record
+makes after the last tick (``_finish_record``) are listed under it, per tick of the trial.
+``TrialRobot.step``'s budget is 1.10 times a bare replay of the same servo commands, stepped
+from the same start state with nothing between the steps, timed here after the trials. No
+assertion: the figures are CPU times on a machine that may be shared; "over" marks a figure
+above its budget.
 """
 
 from __future__ import annotations
@@ -18,7 +25,9 @@ import time
 from collections import Counter
 from collections.abc import Callable
 
-from graspsim.trial import TrialConfig, run_trial
+import mujoco
+
+from graspsim.trial import Tick, TrialConfig, TrialObserver, run_trial
 
 #: (module, qualified name, depth in the tick's call tree) of every timed function.
 FUNCTIONS = (
@@ -29,7 +38,7 @@ FUNCTIONS = (
     ("graspsim.contact_memory", "ContactMemory.curvature_along", 1),
     ("graspsim.trial.robot", "TrialRobot._joint_targets", 1),
     ("graspsim.qp.configuration", "Configuration.update", 1),
-    ("graspsim.trial.robot", "assemble", 1),
+    ("graspsim.qp.solver", "assemble", 1),
     ("graspsim.qp.tasks.contact_tracking", "ContactTrackingTask.residual", 2),
     ("graspsim.qp.tasks.normal_admittance", "NormalAdmittanceTask.residual", 2),
     ("graspsim.qp.tasks.pad_rolling", "PadRollingTask.residual", 2),
@@ -40,30 +49,129 @@ FUNCTIONS = (
     ("graspsim.qp.solver", "QPSolver.solve_problem", 1),
     ("graspsim.trial.robot", "TrialRobot.step", 0),
     ("graspsim.trial.synthesis", "_record", 0),
+    ("graspsim.trial.synthesis", "read_tip_contacts", 1),
+    ("graspsim.ground_truth", "ObjectMotion.observe", 0),
     ("graspsim.trial.synthesis", "check_stop", 0),
     ("graspsim.trial.synthesis", "check_tipped", 0),
     ("graspsim.trial.force_schedule", "ForceSchedule.update", 0),
     ("graspsim.qp.limits.joint_position_limit", "JointPositionLimit.at_limit", 0),
+    ("graspsim.trial.synthesis", "_finish_record", 0),
 )
+#: What ``_finish_record`` calls (listed under it): the record's ground truth, combined once.
+FINISH = (
+    "combine_tip_contacts",
+    "grasp_contacts",
+    "ObjectMotion.pushed",
+    "ObjectMotion.settle",
+)
+#: The functions timed only inside ``_finish_record`` (module, qualified name).
+FINISH_ONLY = (
+    ("graspsim.trial.synthesis", "combine_tip_contacts"),
+    ("graspsim.ground_truth", "ObjectMotion.pushed"),
+    ("graspsim.ground_truth", "ObjectMotion.settle"),
+)
+#: CPU µs per control tick each function may take (docs/results.md, "Where a trial's time
+#: goes"): the issue's split (hybrid layer 250, sensing 50, grouping 30, record 30, stop check
+#: 10) with the hybrid layer's share per part; the per-tick lines plus the physics step at 1.10
+#: times the bare replay and the law (unprofiled, ~30) make 2.0 times the bare replay for a
+#: replay of 500 µs. ``_finish_record`` runs once, after the last tick (µs per tick of the trial).
+BUDGETS = {
+    "ContactSensor.read": 50,
+    "grasp_contacts": 30,
+    "TrialRobot.track": 250,
+    "ContactMemory.update": 20,
+    "ContactMemory.curvature_along": 15,
+    "TrialRobot._joint_targets": 10,
+    "Configuration.update": 15,
+    "assemble": 130,
+    "ContactTrackingTask.residual": 25,
+    "NormalAdmittanceTask.residual": 10,
+    "PadRollingTask.residual": 20,
+    "ArmNormalTask.residual": 10,
+    "JointPositionLimit.box": 5,
+    "CollisionAvoidanceLimit.inequalities": 50,
+    "CollisionAvoidanceLimit.near": 25,
+    "QPSolver.solve_problem": 50,
+    "_record": 30,
+    "read_tip_contacts": 20,
+    "ObjectMotion.observe": 5,
+    "check_stop": 10,
+    "check_tipped": 2,
+    "ForceSchedule.update": 5,
+    "JointPositionLimit.at_limit": 5,
+    "_finish_record": 150,
+}
+#: The physics step's budget against the bare replay.
+STEP_BUDGET = 1.10
+SYNTHESIS, FINISHING, OTHER = "synthesis", "finish", "other"
 
 
-def wrap(totals: Counter, calls: Counter, module: str, name: str) -> None:
-    """Replace ``module.name`` by a wrapper adding its CPU time to ``totals[name]``."""
-    owner = importlib.import_module(module)
-    *path, attribute = name.split(".")
-    for part in path:
-        owner = getattr(owner, part)
-    function: Callable = getattr(owner, attribute)
+class Profile:
+    """CPU time and calls per (function, phase): synthesis's ticks, the record's finish, or
+    the other phases (placement, closing: not reported)."""
 
-    def timed(*args, **kwargs):
-        begin = time.thread_time()
-        try:
-            return function(*args, **kwargs)
-        finally:
-            totals[name] += time.thread_time() - begin
-            calls[name] += 1
+    def __init__(self) -> None:
+        self.totals: Counter = Counter()
+        self.calls: Counter = Counter()
+        self.phase = OTHER
 
-    setattr(owner, attribute, timed)
+    def wrap(self, module: str, name: str, phase: str | None = None) -> None:
+        """Replace ``module.name`` by a wrapper adding its CPU time to ``(name, phase now)``;
+        with ``phase``, the phase is that while the function runs."""
+        owner = importlib.import_module(module)
+        *path, attribute = name.split(".")
+        for part in path:
+            owner = getattr(owner, part)
+        function: Callable = getattr(owner, attribute)
+
+        def timed(*args, **kwargs):
+            key, outer = (name, self.phase), self.phase
+            if phase is not None:
+                self.phase = phase
+            begin = time.thread_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.totals[key] += time.thread_time() - begin
+                self.calls[key] += 1
+                self.phase = outer
+
+        setattr(owner, attribute, timed)
+
+
+class Commands(TrialObserver):
+    """The control phase's start state and every tick's servo ramp, for the bare replay."""
+
+    def __init__(self) -> None:
+        self.model: mujoco.MjModel | None = None
+        self.start: mujoco.MjData | None = None
+        self.ticks: list[Tick] = []
+
+    def control_started(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        self.model, self.start = model, mujoco.MjData(model)
+        mujoco.mj_copyData(self.start, model, data)
+
+    def tick(self, tick: Tick) -> None:
+        self.ticks.append(tick)
+
+
+def bare_replay(commands: Commands) -> float:
+    """CPU seconds of bare ``mj_step`` calls over the recorded ramps from the recorded start."""
+    model = commands.model
+    data = mujoco.MjData(model)
+    mujoco.mj_copyData(data, model, commands.start)
+    ramps = []
+    for tick in commands.ticks:
+        ctrl = tick.ctrl_before.copy()
+        increment = (tick.setpoint - ctrl) / tick.substeps
+        for _ in range(tick.substeps):
+            ctrl += increment
+            ramps.append(ctrl.copy())
+    begin = time.thread_time()
+    for ctrl in ramps:
+        data.ctrl[:] = ctrl
+        mujoco.mj_step(model, data)
+    return time.thread_time() - begin
 
 
 def main() -> None:
@@ -87,25 +195,45 @@ def main() -> None:
         hold_object=not args.free_object,
     )
     run_trial(config, args.seeds[0])  # warm-up: scene compilation, caches
-    totals, calls = Counter(), Counter()
+    profile = Profile()
     for module, name, _ in FUNCTIONS:
-        wrap(totals, calls, module, name)
-    ticks, begin = 0, time.thread_time()
+        phase = FINISHING if name == "_finish_record" else None
+        profile.wrap(module, name, phase)
+    for module, name in FINISH_ONLY:
+        profile.wrap(module, name)
+    profile.wrap("graspsim.trial.run", "synthesize", SYNTHESIS)
+    ticks, bare, begin = 0, 0.0, time.thread_time()
+    recorded = []
     for seed in args.seeds:
-        ticks += run_trial(config, seed).ticks
+        commands = Commands()
+        ticks += run_trial(config, seed, observers=[commands]).ticks
+        recorded.append(commands)
     whole = time.thread_time() - begin
+    bare = sum(bare_replay(commands) for commands in recorded)
     procedure = "no avoidance" if args.no_avoidance else "avoidance on"
     procedure += f", {args.force_loop} force loop, object {'free' if args.free_object else 'held'}"
     print(
         f"towel roll, 2 contacts, {procedure}, seeds {args.seeds}: {ticks} control ticks, "
         f"{whole / ticks * 1e6:.0f} µs CPU a tick over the whole trials (placement and closing "
-        "included)"
+        f"included); a bare replay of the ticks' physics {bare / ticks * 1e6:.0f} µs a tick"
     )
-    print(f"{'function':58s} {'µs/tick':>8s} {'calls/tick':>10s}")
+    budgets = dict(BUDGETS, **{"TrialRobot.step": STEP_BUDGET * bare / ticks * 1e6})
+    print(f"{'function':58s} {'µs/tick':>8s} {'budget':>7s} {'calls/tick':>10s}")
+
+    def line(name: str, phase: str, depth: int, budget: float | None) -> None:
+        key = (name, phase)
+        if not profile.calls[key]:
+            return
+        figure = profile.totals[key] / ticks * 1e6
+        label = "  " * depth + name
+        limit = f"{budget:7.0f}" if budget is not None else "      -"
+        over = "  over" if budget is not None and figure > budget else ""
+        print(f"{label:58s} {figure:8.1f} {limit} {profile.calls[key] / ticks:10.2f}{over}")
+
     for _, name, depth in FUNCTIONS:
-        if calls[name]:
-            label = "  " * depth + name
-            print(f"{label:58s} {totals[name] / ticks * 1e6:8.1f} {calls[name] / ticks:10.2f}")
+        line(name, SYNTHESIS, depth, budgets.get(name))
+    for name in FINISH:
+        line(name, FINISHING, 1, None)
 
 
 if __name__ == "__main__":

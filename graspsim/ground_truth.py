@@ -180,7 +180,7 @@ class ObjectMotion:
         self._max_translation = 0.0
         self.net_forces: list[float] = []
         # Poses observed inside the bound, their exact figures not yet taken (:meth:`settle`).
-        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self._pending: list[tuple[list[float], list[float]]] = []
         self._start = self.position0.tolist()
         self._axis0 = self.rotation0[:, 2].tolist()
         self._cos_bound = float(np.cos(TIPPED_TILT)) + self.BOUND_MARGIN
@@ -222,11 +222,10 @@ class ObjectMotion:
         before it, in order); the others wait for :meth:`settle`. :meth:`over` is exact
         either way (a pose inside the bound cannot cross a limit), and so is every figure."""
         data, body = self.scene.data, self.scene.object_body
-        position, rotation = data.xpos[body].copy(), data.xmat[body].copy()
-        self._pending.append((position, rotation))
-        (x, y, z), (x0, y0, z0) = position.tolist(), self._start
-        r = rotation.tolist()  # row-major: the major axis (z) is the third column
-        a0, a1, a2 = self._axis0
+        position, r = data.xpos[body].tolist(), data.xmat[body].tolist()
+        self._pending.append((position, r))
+        (x, y, z), (x0, y0, z0) = position, self._start
+        a0, a1, a2 = self._axis0  # r is row-major: the major axis (z) is its third column
         cosine = r[2] * a0 + r[5] * a1 + r[8] * a2
         distance = (x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2
         if not (cosine >= self._cos_bound and distance <= self._distance_bound):
@@ -234,8 +233,8 @@ class ObjectMotion:
 
     def settle(self) -> None:
         """Take the exact figures of the poses :meth:`observe` kept, in tick order."""
-        for position, rotation in self._pending:
-            self.moved(position, rotation)
+        for position, rotation in self._pending:  # as floats: the same numbers, bit for bit
+            self.moved(np.array(position), np.array(rotation))
         self._pending.clear()
 
     def moved(self, position: np.ndarray | None = None, rotation: np.ndarray | None = None) -> None:
