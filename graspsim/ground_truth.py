@@ -6,6 +6,7 @@ Nothing here may feed a controller (docs/design.md: only sensed quantities drive
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -35,14 +36,14 @@ class Collisions:
     culprits: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
-class TipContacts:
+class TipContacts(NamedTuple):
     """The fingertip-object contacts of one moment as MuJoCo holds them, read and not yet
     combined (:func:`combine_tip_contacts`): per fingertip-object contact its row in ``frames``
     and ``points`` (which hold every contact of the moment: one copy is cheaper than picking),
     its finger, its sign (+1 when the object is the contact's ``geom[0]``, the normal pointing
     object -> tip) and its force in the contact frame (``mj_contactForce``, 6 numbers); the
-    frames hold 9 numbers a contact, the normal first, the points are in the world frame."""
+    frames hold 9 numbers a contact, the normal first, the points are in the world frame (a
+    named tuple: made every tick, where a frozen dataclass's construction costs a microsecond)."""
 
     rows: list[int]
     fingers: list[int]
