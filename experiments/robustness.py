@@ -21,7 +21,7 @@ there):
 - ``mass``: the object's mass times {0.7, 1.0, 1.3} (``mass_scale``);
 - ``rate``: the control rate {25, 50, 100} Hz. What is given in ticks (the timeout, the 25 ticks
   of convergence, of lost contact, the contact memory, the joint-limit stall) is scaled with the
-  rate so that it lasts as long as at 50 Hz; ``graspsim/trial/synthesis.py``'s ``BLOCKED_TICKS``
+  rate so that it lasts as long as at 50 Hz; ``graspsim/trial/termination.py``'s ``BLOCKED_TICKS``
   is a constant and is not.
 
 Every cell (factor, level, contact count) is an ordinary batch of

@@ -1,6 +1,6 @@
 """Synthesis: the paper's control law at the control rate, realised by the hybrid layer, until
 an outcome. One tick reads top to bottom in :func:`synthesize`: sense, law, hybrid layer,
-physics, record, check."""
+physics, record, check (the outcome conditions: graspsim/trial/termination.py)."""
 
 from __future__ import annotations
 
@@ -12,19 +12,15 @@ import numpy as np
 
 from controllers import LawSpec, distribute_velocities
 from graspsim.contact_sensing import SensedContacts
-from graspsim.grasp_contacts import grasp_contacts
+from graspsim.grasp_contacts import GraspContacts, grasp_contacts
 from graspsim.ground_truth import ObjectMotion, TipContacts, combine_tip_contacts, read_tip_contacts
 from graspsim.oracle_curvature import oracle_shape_operators
 from graspsim.robot_index import FINGERS
-from graspsim.trial.outcome import Outcome, check_stop, check_tipped
+from graspsim.trial.config import TrialConfig
+from graspsim.trial.outcome import Outcome
 from graspsim.trial.record import Tick, TrialObserver
 from graspsim.trial.robot import TrialRobot
-
-#: The ``blocked`` outcome: the avoidance held the motion (a collision row at its bound) on every
-#: one of BLOCKED_TICKS ticks while the sensed residual V = ε_f + ε_m fell by less than
-#: BLOCKED_PROGRESS of its value at the window's start.
-BLOCKED_TICKS = 150
-BLOCKED_PROGRESS = 0.05
+from graspsim.trial.termination import Termination
 
 
 @dataclass
@@ -56,66 +52,36 @@ def synthesize(
     law_params: dict,
     observers: Sequence[TrialObserver] = (),
 ) -> SynthesisResult:
-    """Run the law of ``spec`` with ``law_params`` until an outcome. A law that needs curvature
-    (eq. 7) gets, by ``TrialConfig.curvature``, the object's analytic shape operators at the
-    sensed contacts ("oracle") or those the contact memory estimates from the sensed normals and
-    motion ("estimated", controllers/shape_estimate.py); the record says which."""
+    """Run the law of ``spec`` with ``law_params`` until an outcome (:class:`Termination`). A law
+    that needs curvature (eq. 7) gets, by ``TrialConfig.curvature``, the object's analytic shape
+    operators at the sensed contacts ("oracle") or those the contact memory estimates from the
+    sensed normals and motion ("estimated", controllers/shape_estimate.py); the record says
+    which."""
     cfg = robot.config
     result = SynthesisResult(Outcome.TIMEOUT, cfg.max_ticks, float("nan"))
-    sensed = robot.sensor.read(robot.data)
-    start = grasp_contacts(sensed.positions, sensed.normals, sensed.active, cfg.contacts, 1.0)
-    if start is None:
+    size = _grasp_size(robot)
+    if size is None:
         result.outcome, result.ticks = Outcome.CONTACT_LOST, 0
         return result
-    pos0 = start.virtual.positions
-    size = max(float(np.max(np.linalg.norm(pos0[:, None] - pos0[None], axis=-1))), 1e-3)
     result.size = size
-    # Estimated curvature: the memory's fit, towards eq. 3's unit curvature 1/L at first.
-    estimated = 1.0 / size if cfg.curvature == "estimated" else None
-    if estimated is not None and spec.needs_curvature:
-        result.history["curvature_error"] = []
-    converged_for = lost_for = at_limit_for = blocked_for = 0
-    blocked_from = np.inf
-    clock = time.perf_counter
+    sensing = _Sensing(robot, spec, size, result.history)
     motion = ObjectMotion(robot.scene)
+    termination = Termination(cfg, motion)
     log = _TruthLog()
     for observer in observers:
         observer.control_started(robot.model, robot.data)
+    clock = time.perf_counter
     for tick in range(1, cfg.max_ticks + 1):
         started = clock()
         # Sense: the fingertip cells, grouped into the (virtual) fingers the law acts on.
-        sensed = robot.sensor.read(robot.data)
-        operators = None
-        if spec.needs_curvature:
-            operators = oracle_shape_operators(robot.scene, sensed.positions, sensed.normals)
-            if estimated is not None:
-                analytic = operators  # for the record only (curvature_error)
-                operators = robot.contact_memory.shape_operators(estimated)
-                result.history["curvature_error"].append(
-                    curvature_error(operators, analytic, sensed.active)
-                )
-        grasp = grasp_contacts(
-            sensed.positions, sensed.normals, sensed.active, cfg.contacts, size, operators
-        )
-        lost_for = lost_for + 1 if grasp is None else 0
-        if lost_for > cfg.lost_ticks:
+        sensed, grasp = sensing.read()
+        if termination.contact_lost(grasp is not None):
             result.outcome, result.ticks = Outcome.CONTACT_LOST, tick
             break
-        eps_f_now, eps_m_now = grasp.residuals() if grasp else (np.nan, np.nan)
-        robot.schedule.update(eps_f_now, eps_m_now)
+        eps_f, eps_m = grasp.residuals() if grasp else (np.nan, np.nan)
+        robot.schedule.update(eps_f, eps_m)
         sensed_at = clock()
-        # Law: tangential contact velocities, one speed factor for all contacts (it keeps the
-        # law's direction in contact space), distributed to the physical fingers.
-        velocities = np.zeros((len(FINGERS), 3))
-        mode = "no contact"
-        if grasp is not None:
-            mode = spec.mode(grasp.virtual, law_params)
-            speed = cfg.speed_gain * spec.law(grasp.virtual, **law_params)
-            fastest = float(np.max(np.linalg.norm(speed, axis=1)))
-            speed *= min(1.0, cfg.speed_cap / max(fastest, 1e-12))
-            velocities[grasp.fingers] = distribute_velocities(
-                speed, grasp.groups, grasp.physical, project=True
-            )
+        velocities, mode = _law_velocities(cfg, spec, law_params, grasp)
         law_at = clock()
         # Hybrid layer, then the physics of the tick.
         robot.track(sensed, velocities)
@@ -123,63 +89,119 @@ def synthesize(
         ctrl_before = robot.data.ctrl.copy() if observers else None
         robot.step()
         physics_at = clock()
-        _record(robot, result, sensed, velocities, eps_f_now, eps_m_now, mode, log)
-        # Check: the stop check, then convergence, joint-limit stall, blocked.
-        outcome, reason = None, ""
-        motion.observe()  # exact for the tipped check, cheap while the object keeps well inside
-        stop = check_stop(robot.scene)
-        if stop is None and not cfg.hold_object:
-            stop = check_tipped(motion)
-        if stop is not None:
-            outcome, reason = stop.outcome, stop.reason
-        converged = (
-            grasp is not None
-            and np.sqrt(2 * eps_f_now) < cfg.f_tolerance
-            and np.sqrt(2 * eps_m_now) < cfg.m_tolerance
-        )
-        converged_for = converged_for + 1 if converged else 0
-        if outcome is None and converged_for >= cfg.converge_ticks:
-            outcome = Outcome.CONVERGED
-        at_limit_for = at_limit_for + 1 if robot.joint_limit.at_limit(robot.q_target) else 0
-        if outcome is None and at_limit_for >= cfg.limit_ticks:
-            outcome = Outcome.JOINT_LIMIT
-        value = eps_f_now + eps_m_now if grasp is not None else np.inf
-        if robot.avoidance_rows:
-            blocked_for += 1
-            blocked_from = value if blocked_for == 1 else blocked_from
-            if blocked_for >= BLOCKED_TICKS:
-                if outcome is None and value > (1.0 - BLOCKED_PROGRESS) * blocked_from:
-                    outcome, reason = Outcome.BLOCKED, ", ".join(robot.avoidance_names())
-                blocked_for = 0
-        else:
-            blocked_for = 0
+        _record(robot, result, sensed, velocities, eps_f, eps_m, mode, log)
+        stop = termination.after_step(robot, grasp is not None, eps_f, eps_m)
         if observers:
-            seconds = {
-                "sensing": sensed_at - started,
-                "law": law_at - sensed_at,
-                "qp": qp_at - law_at,
-                "physics": physics_at - qp_at,
-                "tick": clock() - started,
-            }
-            record = Tick(
-                tick,
-                sensed,
-                velocities,
-                mode,
-                robot.qp_path,
-                robot.avoidance_rows,
-                ctrl_before,
-                robot.setpoint.copy(),
-                robot.substeps,
-                seconds,
-            )
-            for observer in observers:
-                observer.tick(record)
-        if outcome is not None:
-            result.outcome, result.ticks, result.reason = outcome, tick, reason
+            stamps = (started, sensed_at, law_at, qp_at, physics_at)
+            _observe(observers, robot, tick, sensed, velocities, mode, ctrl_before, stamps)
+        if stop is not None:
+            result.outcome, result.ticks, result.reason = stop.outcome, tick, stop.reason
             break
     _finish_record(robot, result, size, motion, log)
     return result
+
+
+def _grasp_size(robot: TrialRobot) -> float | None:
+    """The grasp size ``L`` (m): the largest distance between the virtual contacts sensed when
+    control starts (``None`` without a grasp)."""
+    sensed = robot.sensor.read(robot.data)
+    contacts = robot.config.contacts
+    start = grasp_contacts(sensed.positions, sensed.normals, sensed.active, contacts, 1.0)
+    if start is None:
+        return None
+    pos0 = start.virtual.positions
+    return max(float(np.max(np.linalg.norm(pos0[:, None] - pos0[None], axis=-1))), 1e-3)
+
+
+class _Sensing:
+    """A tick's sensing: the load cells read, with the shape operators a law that needs curvature
+    gets (oracle, or the contact memory's estimate, whose error against the oracle's goes into
+    the history's ``curvature_error``), grouped into the grasp (virtual fingers, positions in
+    units of ``L``)."""
+
+    def __init__(self, robot: TrialRobot, spec: LawSpec, size: float, history: dict) -> None:
+        self.robot, self.size = robot, size
+        self.needs_curvature = spec.needs_curvature
+        # Estimated curvature: the memory's fit, towards eq. 3's unit curvature 1/L at first.
+        self.estimated = 1.0 / size if robot.config.curvature == "estimated" else None
+        self.errors: list[float] | None = None
+        if self.estimated is not None and spec.needs_curvature:
+            self.errors = history["curvature_error"] = []
+
+    def read(self) -> tuple[SensedContacts, GraspContacts | None]:
+        robot = self.robot
+        sensed = robot.sensor.read(robot.data)
+        operators = None
+        if self.needs_curvature:
+            operators = oracle_shape_operators(robot.scene, sensed.positions, sensed.normals)
+            if self.estimated is not None:
+                analytic = operators  # for the record only (curvature_error)
+                operators = robot.contact_memory.shape_operators(self.estimated)
+                self.errors.append(curvature_error(operators, analytic, sensed.active))
+        grasp = grasp_contacts(
+            sensed.positions,
+            sensed.normals,
+            sensed.active,
+            robot.config.contacts,
+            self.size,
+            operators,
+        )
+        return sensed, grasp
+
+
+def _law_velocities(
+    cfg: TrialConfig, spec: LawSpec, law_params: dict, grasp: GraspContacts | None
+) -> tuple[np.ndarray, str]:
+    """The law's tangential contact velocities per physical finger and its mode: one speed
+    factor for all contacts (it keeps the law's direction in contact space), then distributed
+    from the virtual fingers to their members; zero and "no contact" without a grasp."""
+    velocities = np.zeros((len(FINGERS), 3))
+    if grasp is None:
+        return velocities, "no contact"
+    mode = spec.mode(grasp.virtual, law_params)
+    speed = cfg.speed_gain * spec.law(grasp.virtual, **law_params)
+    fastest = float(np.max(np.linalg.norm(speed, axis=1)))
+    speed *= min(1.0, cfg.speed_cap / max(fastest, 1e-12))
+    velocities[grasp.fingers] = distribute_velocities(
+        speed, grasp.groups, grasp.physical, project=True
+    )
+    return velocities, mode
+
+
+def _observe(
+    observers: Sequence[TrialObserver],
+    robot: TrialRobot,
+    index: int,
+    sensed: SensedContacts,
+    velocities: np.ndarray,
+    mode: str,
+    ctrl_before: np.ndarray,
+    stamps: tuple[float, float, float, float, float],
+) -> None:
+    """Hand the tick to the observers (:class:`Tick`), with the wall time of its parts from the
+    clock ``stamps`` taken at its start and after sensing, the law, the QP and the physics."""
+    started, sensed_at, law_at, qp_at, physics_at = stamps
+    seconds = {
+        "sensing": sensed_at - started,
+        "law": law_at - sensed_at,
+        "qp": qp_at - law_at,
+        "physics": physics_at - qp_at,
+        "tick": time.perf_counter() - started,
+    }
+    record = Tick(
+        index,
+        sensed,
+        velocities,
+        mode,
+        robot.qp_path,
+        robot.avoidance_rows,
+        ctrl_before,
+        robot.setpoint.copy(),
+        robot.substeps,
+        seconds,
+    )
+    for observer in observers:
+        observer.tick(record)
 
 
 #: The curvature error counts contacts whose analytic operator has a norm of at least this
