@@ -21,6 +21,12 @@ from controllers.force_closure import (
 )
 from controllers.force_law import force_law
 from controllers.frames import common_tangent_frames, rotate_basis, tangent_basis
+from controllers.friction_end import (
+    admits_equilibrium,
+    friction_end_law,
+    friction_law,
+    required_friction,
+)
 from controllers.law_spec import LawSpec
 from controllers.laws import LAW_SPECS, LAWS, Law
 from controllers.moment_law import moment_law
@@ -28,7 +34,15 @@ from controllers.null_space_law import null_space_law
 from controllers.opposition import escape_velocities, is_parallel_opposition, with_escape
 from controllers.residuals import eps_f, eps_m, force_residual, moment_residual, residuals
 from controllers.simulate import Trajectory, random_starts, simulate
-from controllers.surfaces import Capsule, Ellipsoid, Sphere, Superellipsoid, Surface
+from controllers.surfaces import (
+    Capsule,
+    Cylinder,
+    Ellipsoid,
+    Frustum,
+    Sphere,
+    Superellipsoid,
+    Surface,
+)
 from controllers.switching_law import switching_law
 from controllers.virtual_fingers import distribute_velocities, virtual_contacts
 
@@ -37,13 +51,16 @@ __all__ = [
     "LAW_SPECS",
     "Capsule",
     "Contacts",
+    "Cylinder",
     "Ellipsoid",
+    "Frustum",
     "Law",
     "LawSpec",
     "Sphere",
     "Superellipsoid",
     "Surface",
     "Trajectory",
+    "admits_equilibrium",
     "approx_null_space_law",
     "common_tangent_frames",
     "contact_wrenches",
@@ -56,12 +73,15 @@ __all__ = [
     "force_closure_margin",
     "force_law",
     "force_residual",
+    "friction_end_law",
+    "friction_law",
     "is_force_closure",
     "is_parallel_opposition",
     "moment_law",
     "moment_residual",
     "null_space_law",
     "random_starts",
+    "required_friction",
     "residuals",
     "rotate_basis",
     "simulate",

@@ -3,7 +3,8 @@
 Every contact i carries a right-handed frame (∇u r_i, ∇v r_i, n_i); u̇ is the 2k vector of
 parameter velocities and the Cartesian velocity is v_i = ∇u r_i u̇_i + ∇v r_i v̇_i. This
 module builds Ĵ_f (Section IV-A), Ĵ_m (eq. 6) and K (Section IV-A, K_i = B_iᵀ S_i B_i)
-as matrices and evaluates eqs. (3), (5), (6), (7), (18) and (25) exactly as printed. It
+as matrices and evaluates eqs. (3), (5), (6), (7), (18) and (25) exactly as printed (and
+the friction-aware end of eq. 25, beyond the paper, as its zero where the contacts hold). It
 serves to check the Cartesian implementations (:data:`controllers.LAWS`) and their
 independence of the tangent bases. Single contact sets (k, 3) only.
 """
@@ -16,6 +17,7 @@ from controllers._linalg import Array
 from controllers.approx_null_space_law import DAMPING, RCOND
 from controllers.contacts import Contacts
 from controllers.frames import tangent_basis
+from controllers.friction_end import PAD_FRICTION, admits_equilibrium
 from controllers.opposition import is_parallel_opposition
 from controllers.residuals import residuals
 from controllers.switching_law import BETA
@@ -57,8 +59,10 @@ def paper_velocities(
     beta: float = BETA,
     damping: float = DAMPING,
     escape: bool = True,
+    pad_friction: float = PAD_FRICTION,
 ) -> Array:
-    """Cartesian velocities (k, 3) of law ``name`` computed in surface coordinates."""
+    """Cartesian velocities (k, 3) of law ``name`` computed in surface coordinates
+    (``friction_end``: eq. (25), zero where the contacts hold in cones of ``pad_friction``)."""
     b = tangent_basis(contacts.normals) if bases is None else np.asarray(bases)
     jf, jm, kmat = jacobians(contacts, b)
     f, m = residuals(contacts)
@@ -78,6 +82,10 @@ def paper_velocities(
         ud = ud_f + (1.0 if np.linalg.norm(f) <= beta else 0.0) * ud_m
     elif name == "approx_null_space":  # eq. (25)
         ud = ud_f + null_projector(jf, damping) @ ud_m
+    elif name == "friction_end":  # eq. (25) with the friction-aware end (beyond the paper)
+        ud = ud_f + null_projector(jf, damping) @ ud_m
+        if admits_equilibrium(contacts, pad_friction):
+            ud = np.zeros_like(ud)
     else:
         raise KeyError(name)
     if escape and is_parallel_opposition(contacts):  # eq. (5)

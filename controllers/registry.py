@@ -4,7 +4,8 @@ A law is named by a text, the same on the command line (``--law``), in
 ``TrialConfig(law=...)``, in a trial's record and in a run's ``run.json``:
 
 - a built-in name: ``force`` (eq. 3), ``moment`` (eq. 6), ``null_space`` (eq. 7),
-  ``switching`` (eq. 18), ``approx_null_space`` (eq. 25);
+  ``switching`` (eq. 18), ``approx_null_space`` (eq. 25), and beyond the paper
+  ``friction_end`` (eq. 25 stopped once the contacts hold in assumed friction cones);
 - the name of a law an installed package registers in the entry-point group
   :data:`ENTRY_POINT_GROUP` (``graspsim.laws``), e.g. in its ``pyproject.toml``::
 
@@ -62,6 +63,7 @@ import numpy as np
 from controllers.approx_null_space_law import SPEC as APPROX_NULL_SPACE
 from controllers.contacts import Contacts
 from controllers.force_law import SPEC as FORCE
+from controllers.friction_end import SPEC as FRICTION_END
 from controllers.law_spec import Law, LawSpec
 from controllers.moment_law import SPEC as MOMENT
 from controllers.null_space_law import SPEC as NULL_SPACE
@@ -70,8 +72,16 @@ from controllers.switching_law import SPEC as SWITCHING
 
 #: The entry-point group through which an installed package registers laws by name.
 ENTRY_POINT_GROUP = "graspsim.laws"
-#: The paper's laws, in the order of their equations.
-BUILTIN_SPECS: tuple[LawSpec, ...] = (FORCE, MOMENT, NULL_SPACE, SWITCHING, APPROX_NULL_SPACE)
+#: The paper's laws, in the order of their equations, then the built-in laws beyond the paper
+#: (``friction_end``: eq. 25 stopped once friction cones hold, controllers/friction_end.py).
+BUILTIN_SPECS: tuple[LawSpec, ...] = (
+    FORCE,
+    MOMENT,
+    NULL_SPACE,
+    SWITCHING,
+    APPROX_NULL_SPACE,
+    FRICTION_END,
+)
 #: A law's velocities count as tangent when every |v_i · n_i| is at most this times the largest
 #: |v_i| (plus 1e-12): the paper's laws are tangent to 1e-12.
 TANGENT_TOL = 1e-6
