@@ -3,8 +3,8 @@
 Each control tick (``dt`` = 1 / ``control_hz``) the hybrid layer asks each tracked pad to move
 along the contact's outward normal at ``v_n = k_a (N − N*)`` (graspsim/qp/tasks/
 normal_admittance.py), the QP's velocities are integrated into the servo targets, and the
-position servos (``kp``, ``kv`` of models/wam_bhand.xml) move the joints. Between the servo
-target and the force sits a chain of compliances in series, and a first-order discrete loop::
+position servos (``kp``, ``kv`` of models/wam_bhand/wam_bhand.xml) move the joints. Between the
+servo target and the force sits a chain of compliances in series, and a first-order discrete loop::
 
     N_{k+1} − N* = (1 − g) (N_k − N*),   g = k_a dt K_series,   τ = −1 / ln(1 − g) ticks.
 

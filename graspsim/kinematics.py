@@ -14,7 +14,8 @@ from graspsim.model_files import ROBOT_XML
 
 
 def load_pinocchio() -> pin.Model:
-    """Pinocchio model of ``models/wam_bhand.xml`` (q = 7 arm joints then 8 hand joints)."""
+    """Pinocchio model of ``models/wam_bhand/wam_bhand.xml`` (q = 7 arm joints then 8 hand
+    joints)."""
     return pin.buildModelFromMJCF(str(ROBOT_XML))
 
 

@@ -6,9 +6,11 @@ files as package data in ``graspsim/models/`` and an editable install maps the p
 checkout's folder. :data:`MODELS_DIR` is found through the installed package
 (``importlib.resources``) either way; only a checkout imported without an install (or with an
 editable install made before the mapping) falls back to its own ``models/``. Nothing writes
-there at run time. The robot file ``models/wam_bhand.xml`` is the single source of the robot's
-kinematics: MuJoCo simulates it and Pinocchio builds the controller's kinematic model from the
-same file.
+there at run time. The robot file ``models/wam_bhand/wam_bhand.xml`` is the single source of the
+robot's kinematics: MuJoCo simulates it and Pinocchio builds the controller's kinematic model from
+the same file. The layout is MuJoCo Menagerie's (docs/design.md, "The model files"): the robot and
+the viewer's ``scene.xml`` in ``wam_bhand/``, the world in ``world.xml``, the table in ``table/``,
+every object in ``objects/<name>/`` with its meshes in ``assets/``.
 
 :func:`checkout_root` tells whether the package runs from a source checkout (and where it is),
 for tools that write into the checkout (the regression references in ``tests/reference/``).
@@ -39,7 +41,7 @@ def checkout_root() -> Path | None:
     ``pyproject.toml``, ``models/`` and ``graspsim/``), or None when it runs from an installed
     copy (a wheel's install in ``site-packages``). An editable install runs from its checkout."""
     root = Path(__file__).resolve().parent.parent
-    if (root / "pyproject.toml").is_file() and (root / "models" / "scene.xml").is_file():
+    if (root / "pyproject.toml").is_file() and (root / "models" / "world.xml").is_file():
         return root
     return None
 
@@ -67,8 +69,21 @@ def _models_dir() -> Path:
 
 #: The folder of the MJCF files (see the module's docstring).
 MODELS_DIR = _models_dir()
-ROBOT_XML = MODELS_DIR / "wam_bhand.xml"
-TABLE_XML = MODELS_DIR / "table.xml"
+#: The world every scene is composed in: physics options, floor, light, camera.
+WORLD_XML = MODELS_DIR / "world.xml"
+#: The robot alone (MuJoCo and Pinocchio), with its ``home`` keyframe.
+ROBOT_XML = MODELS_DIR / "wam_bhand" / "wam_bhand.xml"
+#: The default scene as one file, for MuJoCo's viewer (the world, the robot, the table and the
+#: towel roll where ``build_scene(SceneConfig())`` puts them; the compiled models are equal).
+SCENE_XML = MODELS_DIR / "wam_bhand" / "scene.xml"
+TABLE_XML = MODELS_DIR / "table" / "table.xml"
+#: The objects' folder: one folder per object, ``<name>/<name>.xml`` and its ``assets/``.
+OBJECTS_DIR = MODELS_DIR / "objects"
+
+
+def object_xml(name: str) -> Path:
+    """The MJCF of the built-in object ``name``: ``models/objects/<name>/<name>.xml``."""
+    return OBJECTS_DIR / name / f"{name}.xml"
 
 
 @dataclass(frozen=True)
@@ -102,19 +117,19 @@ class ObjectSpec:
 
 
 OBJECTS: dict[str, ObjectSpec] = {
-    "towel_roll": ObjectSpec("towel_roll", MODELS_DIR / "towel_roll.xml", 0.10, 0.05),
-    "squirt_bottle": ObjectSpec("squirt_bottle", MODELS_DIR / "squirt_bottle.xml", 0.11, 0.035),
+    "towel_roll": ObjectSpec("towel_roll", object_xml("towel_roll"), 0.10, 0.05),
+    "squirt_bottle": ObjectSpec("squirt_bottle", object_xml("squirt_bottle"), 0.11, 0.035),
     "detergent_bottle": ObjectSpec(
-        "detergent_bottle", MODELS_DIR / "detergent_bottle.xml", 0.125, 0.085
+        "detergent_bottle", object_xml("detergent_bottle"), 0.125, 0.085
     ),
 }
 
 
-#: The shipped shapes beyond the paper's (models/objects/, made by scripts/make_objects.py from
-#: trimesh primitives and booleans): name -> MJCF. Their geometry is read from the files.
+#: The shipped shapes beyond the paper's (models/objects/<name>/, made by
+#: scripts/make_objects.py from trimesh primitives and booleans): name -> MJCF. Their geometry is
+#: read from the files.
 SHIPPED_OBJECTS: dict[str, Path] = {
-    name: MODELS_DIR / "objects" / f"{name}.xml"
-    for name in ("mug", "rounded_box", "hex_bottle", "egg")
+    name: object_xml(name) for name in ("mug", "rounded_box", "hex_bottle", "egg")
 }
 
 #: Separates a variant's base object from its scales in a variant key.

@@ -22,7 +22,8 @@ import numpy as np
 from controllers import Ellipsoid
 from graspsim.scene import Scene
 
-#: Rim radius of mesh objects modelled as rounded cylinders (the towel roll, models/towel_roll.xml).
+#: Rim radius of mesh objects modelled as rounded cylinders (the towel roll,
+#: models/objects/towel_roll/).
 ROUNDED_RIM = 0.01
 
 

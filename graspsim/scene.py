@@ -18,13 +18,25 @@ from functools import lru_cache
 import mujoco
 import numpy as np
 
-from graspsim.model_files import MODELS_DIR, ROBOT_XML, TABLE_XML, object_spec
-from graspsim.robot_index import RobotIndex
+from graspsim.model_files import ROBOT_XML, TABLE_XML, WORLD_XML, object_spec
+from graspsim.robot_index import ARM_JOINTS, RobotIndex
 from graspsim.user_objects import load_object_mjcf
 
-#: Arm pose the scene starts in: elbow bent, hand above the table, palm facing down and forward.
-HOME_ARM_QPOS = np.array([0.0, 0.6, 0.0, 1.9, 0.0, 0.5, 0.0])
+#: The robot MJCF's keyframe of the pose every scene starts in.
+HOME_KEY = "home"
 OBJECT_HOLD = "object_hold"
+
+
+def _home_arm_qpos() -> np.ndarray:
+    """The arm joints of the robot MJCF's ``home`` keyframe (wam_j1 .. wam_j7)."""
+    model = mujoco.MjModel.from_xml_path(str(ROBOT_XML))
+    qpos = model.key(HOME_KEY).qpos
+    return np.array([qpos[model.jnt_qposadr[model.joint(name).id]] for name in ARM_JOINTS])
+
+
+#: Arm pose the scene starts in (the robot MJCF's ``home`` keyframe, its one definition): elbow
+#: bent, hand above the table, palm facing down and forward.
+HOME_ARM_QPOS = _home_arm_qpos()
 
 
 @dataclass(frozen=True)
@@ -135,11 +147,16 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
 
 def _compose(config: SceneConfig) -> mujoco.MjModel:
     obj = object_spec(config.object)
-    spec = mujoco.MjSpec.from_file(str(MODELS_DIR / "scene.xml"))
+    spec = mujoco.MjSpec.from_file(str(WORLD_XML))
     world = spec.worldbody
 
+    robot = mujoco.MjSpec.from_file(str(ROBOT_XML))
+    # The home keyframe is the robot file's (the viewer's scene keeps it); a composed scene
+    # starts there by Scene.reset and holds no keyframe.
+    for key in list(robot.keys):
+        robot.delete(key)
     robot_frame = world.add_frame(pos=list(config.base_pos), quat=list(config.base_quat))
-    robot_frame.attach_body(mujoco.MjSpec.from_file(str(ROBOT_XML)).body("wam_base"), "", "")
+    robot_frame.attach_body(robot.body("wam_base"), "", "")
 
     table_frame = world.add_frame(pos=list(config.table_pos))
     table_frame.attach_body(mujoco.MjSpec.from_file(str(TABLE_XML)).body("table"), "", "")
@@ -261,5 +278,5 @@ def _empty_prefix_attach_allowed() -> Iterator[None]:
 
 @lru_cache(maxsize=1)
 def physics_timestep() -> float:
-    """The physics step of every scene (s): ``models/scene.xml``'s option."""
-    return float(mujoco.MjSpec.from_file(str(MODELS_DIR / "scene.xml")).option.timestep)
+    """The physics step of every scene (s): ``models/world.xml``'s option."""
+    return float(mujoco.MjSpec.from_file(str(WORLD_XML)).option.timestep)

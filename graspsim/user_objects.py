@@ -279,10 +279,12 @@ def write_mesh_object(
     name: str = MESH_BODY,
     rgba: tuple[float, float, float, float] = (0.85, 0.55, 0.3, 1.0),
     comment: str = "",
+    meshdir: str = "",
 ) -> Path:
     """Write the MJCF of ``mesh`` (with its convex ``pieces``, both in the file's frame, metres)
     into ``folder`` as ``<name>.xml`` with its meshes ``<name>_visual.obj`` and
-    ``<name>_piece_<i>.obj``; returns the MJCF's path.
+    ``<name>_piece_<i>.obj`` (in its subfolder ``meshdir``, the compiler's, when given: the
+    shipped objects keep theirs in ``assets/``); returns the MJCF's path.
 
     The body's frame is the resting object's centre (the middle of its bounding box at rest),
     its z up; the mesh rests by ``options.rest``; its mass is ``options.mass`` or density times
@@ -310,13 +312,13 @@ def write_mesh_object(
     axis = axis / np.linalg.norm(axis)
     if axis[np.argmax(np.abs(axis))] < 0:
         axis = -axis
-    folder.mkdir(parents=True, exist_ok=True)
+    (folder / meshdir).mkdir(parents=True, exist_ok=True)
     files = {f"{name}_visual.obj": _obj_text(placed.vertices, placed.faces)}
     for i, (vertices, faces) in enumerate(pieces):
         moved = vertices @ transform[:3, :3].T + transform[:3, 3]
         files[f"{name}_piece_{i}.obj"] = _obj_text(moved, faces)
     for file_name, text in files.items():
-        write_atomically(folder / file_name, text)
+        write_atomically(folder / meshdir / file_name, text)
     meshes = "\n".join(f'    <mesh name="{Path(f).stem}" file="{f}"/>' for f in files)
     pieces_xml = "\n".join(
         f'      <geom name="{name}_piece_{i}" mesh="{name}_piece_{i}" class="{name}_collision"/>'
@@ -333,7 +335,7 @@ def write_mesh_object(
   (group {COLLISION_GROUP}, not drawn) and the whole mesh for pictures (group {VISUAL_GROUP}).
 -->
 <mujoco model="{name}">
-  <compiler angle="radian" autolimits="true"/>
+  <compiler angle="radian"{f' meshdir="{meshdir}"' if meshdir else ""} autolimits="true"/>
   <default>
     <default class="{name}_collision">
       <geom type="mesh" contype="1" conaffinity="1" condim="3" group="{COLLISION_GROUP}"

@@ -88,10 +88,18 @@ def test_the_models_are_found_through_the_installed_package() -> None:
         pytest.fail("graspsim.models is not installed: reinstall (pip install -e . --no-deps)")
     assert folder == MODELS_DIR
     assert checkout_root() == ROOT
-    assert {"scene.xml", "wam_bhand.xml", "table.xml"} <= _model_files()
+    assert {
+        "world.xml",
+        "wam_bhand/wam_bhand.xml",
+        "wam_bhand/scene.xml",
+        "table/table.xml",
+    } <= _model_files()
     missing = _needed_model_files() - _model_files()
     assert not missing, f"the package-data globs of pyproject.toml miss {sorted(missing)}"
-    assert all(spec.xml.parent == MODELS_DIR and spec.xml.is_file() for spec in OBJECTS.values())
+    assert all(
+        spec.xml.parent == MODELS_DIR / "objects" / name and spec.xml.is_file()
+        for name, spec in OBJECTS.items()
+    )
 
 
 def _setuptools_version() -> tuple[int, ...] | None:

@@ -4,7 +4,7 @@
   (group 3, not drawn) and the whole mesh for pictures (group 1).
 -->
 <mujoco model="rounded_box">
-  <compiler angle="radian" autolimits="true"/>
+  <compiler angle="radian" meshdir="assets" autolimits="true"/>
   <default>
     <default class="rounded_box_collision">
       <geom type="mesh" contype="1" conaffinity="1" condim="3" group="3"

@@ -1,9 +1,10 @@
 <!--
   The world every graspsim scene starts from: physics options, floor, lights, cameras. The code in
-  graspsim/scene.py attaches the robot (wam_bhand.xml) at a base pose, the table (table.xml) and
-  one object (towel_roll.xml, squirt_bottle.xml or detergent_bottle.xml) on the table, and a weld
-  equality object_hold that keeps the object in place during grasp synthesis until a trial
-  switches it off.
+  graspsim/scene.py attaches the robot (wam_bhand/wam_bhand.xml) at a base pose, the table
+  (table/table.xml) and one object (objects/<name>/<name>.xml) on the table, and a weld equality
+  object_hold that keeps the object in place during grasp synthesis until a trial switches it
+  off. wam_bhand/scene.xml is the default scene composed the same way in MJCF, for the viewer.
+  The model name is every composed scene's.
 
   Physics: 2 ms step with the implicitfast integrator (stiff position servos), elliptic friction
   cones with impratio 10 (fingertip grasps slip less), condim 4 on the fingertips (torsional

@@ -1,9 +1,11 @@
 <!--
   Barrett WAM 7-DOF arm with a BarrettHand BH8-280 style hand and six-axis fingertip load cells.
 
-  This file stands alone: it is the robot model for MuJoCo (scenes attach it with MjSpec) and for
-  Pinocchio (pin.buildModelFromMJCF), so it has no <include>, and the WAM base is the first body
-  under <worldbody>. Angles are radians.
+  This file stands alone: it is the robot model for MuJoCo (scenes attach it with MjSpec; the
+  viewer's scene.xml beside it includes it) and for Pinocchio (pin.buildModelFromMJCF), so it has
+  no <include>, and the WAM base is the first body under <worldbody>. Angles are radians. The
+  keyframe home is the pose every scene starts in (Pinocchio reads it as a reference
+  configuration).
 
   Arm kinematics: standard (Spong) DH of docs/design.md / libbarrett wam7w.conf. Body wam_link<i> is
   DH frame i-1 and joint wam_j<i> turns about its z axis; each child body sits at (a_i, 0, d_i)
@@ -232,4 +234,13 @@
     <force name="f3_tip_force" site="f3_tip_site"/>
     <torque name="f3_tip_torque" site="f3_tip_site"/>
   </sensor>
+
+  <keyframe>
+    <!-- The pose every scene starts in (graspsim.scene.HOME_ARM_QPOS reads the arm's part):
+         elbow bent, hand above the table, palm facing down and forward, the hand open; the
+         servos' targets there. qpos: wam_j1..7, F1 and F2 (spread, inner, outer), F3 (inner,
+         outer); ctrl: wam_a1..7, bhand_spread, bhand_f1..3. -->
+    <key name="home" qpos="0 0.6 0 1.9 0 0.5 0  0 0 0  0 0 0  0 0"
+         ctrl="0 0.6 0 1.9 0 0.5 0  0 0 0 0"/>
+  </keyframe>
 </mujoco>
