@@ -86,19 +86,71 @@ def _pair_friction(r: Array, n: Array) -> Array:
     return np.where(apart, np.minimum(squeeze, spread), touching)
 
 
+def _one_pair_friction(r: Array, n: Array) -> float:
+    """:func:`_pair_friction` for one pair (2, 3) in plain floats (a control tick's cost)."""
+    (x1, y1, z1), (x2, y2, z2) = r.tolist()
+    (a1, b1, c1), (a2, b2, c2) = n.tolist()
+    dx, dy, dz = x2 - x1, y2 - y1, z2 - z1
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if dist <= 1e-12 * (1.0 + max(abs(v) for v in (x1, y1, z1, x2, y2, z2))):
+        den = 1.0 - (a1 * a2 + b1 * b2 + c1 * c2)
+        sx, sy, sz = b1 * c2 - c1 * b2, c1 * a2 - a1 * c2, a1 * b2 - b1 * a2
+        return math.sqrt(sx * sx + sy * sy + sz * sz) / den if den > 0.0 else math.inf
+    ux, uy, uz = dx / dist, dy / dist, dz / dist
+
+    def sine(a: float, b: float, c: float) -> float:
+        sx, sy, sz = b * uz - c * uy, c * ux - a * uz, a * uy - b * ux
+        return math.sqrt(sx * sx + sy * sy + sz * sz)
+
+    s1, s2 = sine(a1, b1, c1), sine(a2, b2, c2)
+    k1, k2 = -(a1 * ux + b1 * uy + c1 * uz), a2 * ux + b2 * uy + c2 * uz
+    squeeze = max(s1 / k1, s2 / k2) if k1 > 0.0 and k2 > 0.0 else math.inf
+    spread = max(s1 / -k1, s2 / -k2) if k1 < 0.0 and k2 < 0.0 else math.inf
+    return min(squeeze, spread)
+
+
+def _separated(n: Array, angle: float) -> bool:
+    """A quick proof of infeasibility: with w = f/|f| (f = Σ n_i, eq. 1), every force in the
+    cone of half-angle α at contact i has w · f_i <= λ_i (−cos α n_i·w + sin α |P_i w|); when
+    that bound is negative at every contact, Σ f_i has a negative w-component and cannot
+    vanish. (The inscribed cones lie inside, so this holds for them too.)"""
+    f = n.sum(axis=0)
+    norm = math.sqrt(float(f @ f))
+    if norm < 1e-9:
+        return False
+    c = n @ (f / norm)
+    bound = -math.cos(angle) * c + math.sin(angle) * np.sqrt(np.maximum(1.0 - c * c, 0.0))
+    return bool(bound.max() < -1e-12)
+
+
+_LAST: list = [None, False]
+
+
 def _feasible(r: Array, n: Array, angle: float, edges: int) -> bool:
     """Whether one contact set (k, 3) admits Σ f = 0, Σ r × f = 0, Σ f_n = cos α Σ λ > 0 with
     every force in the inscribed ``edges``-gon of the cone of half-angle α = ``angle`` (an LP
-    over the primitive wrenches of :func:`controllers.force_closure.contact_wrenches`)."""
-    if angle <= 0.0:
-        w = contact_wrenches(r, n, 0.0)
+    over the primitive wrenches of :func:`controllers.force_closure.contact_wrenches`, after the
+    quick rejection :func:`_separated`; the last answer is kept, as a closed loop asks the
+    law and then its phase about the same contacts)."""
+    key = (r.tobytes(), n.tobytes(), angle, edges)
+    if _LAST[0] == key:
+        return _LAST[1]
+    if _separated(n, angle):
+        ok = False
     else:
-        w = contact_wrenches(r, n, math.tan(angle), edges=edges) * math.cos(angle)
-    a_eq = np.vstack((w.T, np.ones(w.shape[0])))
-    b_eq = np.zeros(7)
-    b_eq[6] = 1.0
-    res = linprog(np.zeros(w.shape[0]), A_eq=a_eq, b_eq=b_eq, bounds=(0.0, None), method="highs")
-    return res.status == 0
+        if angle <= 0.0:
+            w = contact_wrenches(r, n, 0.0)
+        else:
+            w = contact_wrenches(r, n, math.tan(angle), edges=edges) * math.cos(angle)
+        a_eq = np.vstack((w.T, np.ones(w.shape[0])))
+        b_eq = np.zeros(7)
+        b_eq[6] = 1.0
+        res = linprog(
+            np.zeros(w.shape[0]), A_eq=a_eq, b_eq=b_eq, bounds=(0.0, None), method="highs"
+        )
+        ok = res.status == 0
+    _LAST[0], _LAST[1] = key, ok
+    return ok
 
 
 def _lp_friction(r: Array, n: Array, edges: int) -> float:
@@ -133,8 +185,9 @@ def required_friction(contacts: Contacts, *, edges: int = EDGES) -> float | Arra
     """
     r, n = contacts.positions, contacts.normals
     if contacts.k == 2:
-        mu = _pair_friction(r, n)
-        return float(mu) if mu.ndim == 0 else mu
+        if r.ndim == 2:
+            return _one_pair_friction(r, n)
+        return _pair_friction(r, n)
     if r.ndim == 2:
         return _lp_friction(r, n, edges)
     flat_r, flat_n = r.reshape(-1, *r.shape[-2:]), n.reshape(-1, *n.shape[-2:])
@@ -152,8 +205,9 @@ def admits_equilibrium(
         raise ValueError(f"pad_friction must be >= 0; got {pad_friction}")
     r, n = contacts.positions, contacts.normals
     if contacts.k == 2:
-        ok = _pair_friction(r, n) <= pad_friction
-        return bool(ok) if ok.ndim == 0 else ok
+        if r.ndim == 2:
+            return _one_pair_friction(r, n) <= pad_friction
+        return _pair_friction(r, n) <= pad_friction
     angle = math.atan(pad_friction)
     if r.ndim == 2:
         return _feasible(r, n, angle, edges)

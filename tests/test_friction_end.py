@@ -31,7 +31,7 @@ from controllers import (
     simulate,
 )
 from controllers.force_law import SPEC as FORCE
-from controllers.friction_end import EDGES, HOLDING, PAD_FRICTION, _lp_friction
+from controllers.friction_end import EDGES, HOLDING, PAD_FRICTION, _lp_friction, _separated
 
 #: The LP's bound: μ* <= result <= μ*/cos(π/EDGES), plus the feasibility tolerance.
 LP_FACTOR = 1.0 / math.cos(math.pi / EDGES)
@@ -117,9 +117,11 @@ def test_three_contacts_on_a_ring():
 
 def test_the_lp_agrees_with_the_closed_form():
     """For pairs (10 random on an ellipsoid) the k >= 3 method on the same pair is within its
-    bound of the exact closed form."""
+    bound of the exact closed form; batched and single evaluations agree."""
     ell = Ellipsoid((0.6, 0.8, 1.0))
     pts = ell.sample(np.random.default_rng(5), (10, 2))
+    batched = required_friction(ell.contacts(pts))  # the array form equals the per-pair floats
+    assert np.allclose(batched, [required_friction(ell.contacts(p)) for p in pts], rtol=1e-12)
     for p in pts:
         c = ell.contacts(p)
         exact, lp = required_friction(c), _lp_friction(c.positions, c.normals, EDGES)
@@ -141,6 +143,11 @@ def test_admitted_equilibrium_is_monotone_in_the_cone():
         mu = required_friction(c)
         if 1e-3 < mu < 10:
             assert admits_equilibrium(c, mu * 1.01) and not admits_equilibrium(c, mu * 0.99)
+    # the quick rejection (all cones on one side of f) agrees with the LP: contacts near the
+    # top of a sphere, where f points up and every cone of μ = 0.3 points down along it
+    cap = _ring(math.radians(20.0))
+    assert _separated(cap.normals, math.atan(0.3)) and not admits_equilibrium(cap, 0.3)
+    assert not _separated(cap.normals, math.atan(5.0)) and admits_equilibrium(cap, 5.0)
 
 
 # -- the law -------------------------------------------------------------------------------------
