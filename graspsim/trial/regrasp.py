@@ -14,35 +14,38 @@ the object's model as from vision drive the robot):
    paper's Experiment 2 failure: one pad on the top face, the law driving the other two towards
    the far end) marks that face to be avoided.
 2. **Opening and backing off** through the hybrid layer (the QP with every limit, avoidance
-   included, :func:`move`): the inner joints open to their lower limit while the palm backs off
-   :data:`BACK_OFF` along its current normal (an IK target from the encoders, on the planner's
-   copy of the robot's model), then the hand rises :data:`LIFT`. Every tick runs the trial's
-   stop check; the object is moved by nothing but the robot (held by its weld as in every trial
-   by default).
+   included, :func:`move`): the inner joints open to their lower limit, then the palm backs off
+   along its current normal by the first reachable of :data:`BACK_OFFS` (an IK target from the
+   encoders, on the planner's copy of the robot's model, from the arm now only and its line
+   straight, :data:`LINE_DEVIATION`), then the hand rises :data:`LIFT` if that is straight and
+   clear of the object. Every tick runs the trial's stop check; the object is moved by nothing
+   but the robot (held by its weld as in every trial by default).
 3. **The new pre-grasp** (:func:`plan`): the trial's own pre-grasp sampler
    (:func:`graspsim.pregrasp.sample_pregrasp`, the next draws of the trial's placement stream),
-   with the object's model at its vision pose on a private ``MjData`` (rays, the closing preview
-   of the pads, :meth:`graspsim.posing.OpenHandModel.closing_normals`, the open hand's clearance,
-   the whole robot's collision check). A draw is kept if its approach differs by at least
+   with the object's model where vision sees it after the back-off (:class:`Planner`: a failed
+   attempt may have pushed it on its weld) on a private copy of the model (rays, the closing
+   preview of the pads, :meth:`PadPreview.closing_sweep`, the open hand's clearance, the whole
+   robot's collision check). A draw is kept if its approach differs by at least
    :data:`MIN_APPROACH_CHANGE` from every failed attempt's; moved in along its approach by one
-   of :data:`DEEPER`, the previewed close brings a pad of every virtual finger within
-   :data:`PAD_REACH` of the model, none of them (nor the palm's aim) on an avoided face; its arm
-   and the retreat pose :data:`RETREAT` behind it are reachable; and the joint-space way from
-   the arm now to the retreat pose (by way of that pose raised :data:`LIFT` if need be) and in to
-   the pre-grasp is clear on the model. A tripod that touched the top face draws its palm
-   normal nearer the axis (:data:`STEEP_TILT`). When no draw within :data:`REGRASP_DRAWS`
-   passes the face rule, the regrasp keeps the first that passes the others (the record says
-   so).
-4. **Going there**: the arm through the planned poses, the spread to the preshape; then, as
-   place(), hold, settle and tare, and the guarded close (:func:`graspsim.trial.closing.close`;
-   a close that felt nothing places again, up to :data:`CLOSING_REPLACEMENTS` times), and
-   synthesis.
+   of :data:`DEEPER`, the previewed close sweeps a pad of every virtual finger
+   :data:`PAD_DEPTH` into the model, none of them (nor the palm's aim) on an avoided face; its
+   arm and the retreat pose :data:`RETREAT` behind it are reachable; and a way from the arm now
+   to the retreat pose (straight, or around the object by way of via poses, :class:`_Ways`)
+   and in to the pre-grasp is clear on the model. A tripod that touched the top face draws its
+   palm normal nearer the axis (:data:`STEEP_TILT`). When no draw within
+   :data:`REGRASP_DRAWS` passes the face rule, the regrasp keeps the first that passes the
+   others (the record says so).
+4. **Going there**: the arm through the planned poses, the spread to the preshape, the targets
+   at the planned pre-grasp on arrival; then, as place(), hold, settle and tare, and the guarded
+   close (:func:`graspsim.trial.closing.close`; a close that felt nothing places again, up to
+   :data:`CLOSING_REPLACEMENTS` times), and synthesis.
 
 The record keeps every attempt (:class:`Attempt`); the top-level fields are the last attempt's.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -57,7 +60,12 @@ from graspsim.grasp_contacts import FINGER_GROUPS
 from graspsim.ground_truth import collisions
 from graspsim.kinematics import RobotKinematics
 from graspsim.model_files import object_spec
-from graspsim.posing import PALM_SITE, OpenHandModel, arm_configuration_for_palm
+from graspsim.posing import (
+    CLEARANCE_DISTMAX,
+    PALM_SITE,
+    OpenHandModel,
+    arm_configuration_for_palm,
+)
 from graspsim.pregrasp import PRESHAPE_SPREAD, PreGrasp, draw_line_angle, sample_pregrasp
 from graspsim.robot_index import ARM_SLICE, FINGERS, HAND_SLICE
 from graspsim.scene import HOME_ARM_QPOS
@@ -87,6 +95,21 @@ BACK_OFF_LIMIT_ROOM = 0.0
 #: After backing off the hand rises this far (m), away from the table; the way to a new start
 #: goes by its retreat pose raised this far when the straight way is not clear.
 LIFT = 0.06
+#: A back-off or a lift is a joint-space line on which the palm keeps within this of the
+#: straight line it asks for (m). The back-off's IK from the arm now may fail near a limit
+#: (where a failed attempt ends, ``joint_limit``); from the home pose it found the wrist turned
+#: over, and the line there swung the hand round the roll and dragged it 6 cm on its weld
+#: (seed 9 of the three-contact towel roll).
+LINE_DEVIATION = 0.01
+#: The back-off's distances along the palm normal, the first reachable taken (m).
+BACK_OFFS = (BACK_OFF, BACK_OFF / 2, BACK_OFF / 4, BACK_OFF / 10)
+#: The way to a new start may go by way of the palm raised by one of these from where it is
+#: (m, on the arm's branch), by way of the home pose (the palm 17 cm above the towel roll's
+#: top, facing down) or that pose raised HIGH_RISE, and by way of the retreat pose raised by
+#: one of OVER_RISES (:class:`_Ways`).
+CLEAR_RISES = (0.10, 0.20)
+HIGH_RISE = 0.10
+OVER_RISES = (LIFT, 2.5 * LIFT)
 #: The way in's arm poses before the pre-grasp keep this far from the joint limits (rad).
 VIA_LIMIT_ROOM = 0.02
 #: On the way to the retreat pose the open hand keeps this far from the object and the table on
@@ -114,10 +137,15 @@ PREVIEW = np.linspace(0.0, 2.4, 49)
 #: Pre-grasp draws a regrasp's planner tries (place() tries PREGRASP_DRAWS for a first start; the
 #: regrasp's checks are stricter).
 REGRASP_DRAWS = 2 * PREGRASP_DRAWS
-#: A previewed pad that comes this close to the object's model meets it (m): the guarded close
-#: stops at the first sensed touch, and a pad passing a few millimetres off the model's surface
-#: would be pressed onto it by the close's last steps.
-PAD_REACH = 0.002
+#: A previewed pad meets the object when its sweep passes at least this far into the object's
+#: model (m). The guarded close stops a finger at its first sensed touch and a pad that passes
+#: beside the object is never felt: a preview that counted a pad within 2 mm of the model as
+#: touching let pads through whose closest approach was 0.1 mm off it, and the real pads
+#: passed 0.1-1.4 mm beside the roll (seed 9 of the three-contact towel roll, two of its three
+#: closes after the regrasp). The margin covers what the preview does not model: the real
+#: pads' sweep was 0.25 mm from the preview's at the same palm pose, and the object creeps back
+#: on its weld by about 0.5 mm over a transit.
+PAD_DEPTH = 0.002
 #: How far (m) the planner moves a drawn start in along its approach for the previewed close to
 #: reach the object (the three-contact draws aim the tips 0-5 cm past the surface, and their
 #: pads often pass beside it).
@@ -156,13 +184,14 @@ class Attempt:
 
 @dataclass
 class Planned:
-    """A regrasp's plan: the pre-grasp, the arm poses of the way in (the retreat pose
-    :data:`RETREAT` behind the pre-grasp along its approach, that pose raised :data:`LIFT` first
-    when the straight way there is not clear, the pre-grasp),
-    what it avoided; or why there is none (``pregrasp`` None)."""
+    """A regrasp's plan: the pre-grasp, the arm poses of the way in (the via poses around the
+    object if the straight way is not clear, :class:`_Ways`, the retreat pose :data:`RETREAT`
+    behind the pre-grasp along its approach, the pre-grasp) and their names, what it avoided;
+    or why there is none (``pregrasp`` None)."""
 
     pregrasp: PreGrasp | None
     path: list[np.ndarray] = field(default_factory=list)
+    names: list[str] = field(default_factory=list)
     avoided: str = ""
     reason: str = ""
 
@@ -246,32 +275,107 @@ def _leg(robot: TrialRobot, goal: np.ndarray, result: Transit, what: str) -> boo
 # -- planning on the object's model -------------------------------------------------------------
 
 
-class _Planner:
-    """The object's model at its vision (resting) pose and the robot's model, on a private
-    ``MjData``: rays, the open hand's clearance and closing preview, the whole arm's collision
-    check at an IK solution. Nothing here touches the simulation."""
+class PadPreview(OpenHandModel):
+    """:class:`graspsim.posing.OpenHandModel` with the regrasp's preview of the guarded close:
+    per pad, where it first meets the object's model and how far its sweep would pass into it
+    (the real close stops a finger at its first sensed touch; a pad whose whole sweep stays
+    outside the model, or only grazes it, is never felt)."""
+
+    def closing_sweep(self, palm: pin.SE3, depth: float) -> tuple[np.ndarray, np.ndarray]:
+        """As all fingers close together from ``palm`` over the preview's inner angles, per
+        finger (FINGERS order): the object's outward unit normal (world) where its pad first
+        meets the object's model (read, as
+        :meth:`~graspsim.posing.OpenHandModel.closing_normals` does, from the nearest points
+        at the step before the overlap), and the pad's smallest signed distance to the model
+        over the sweep (m, negative inside; the sweep of a pad stops once it is ``depth`` in).
+        NaN normals for a pad that does not meet the model or overlaps it from the start."""
+        normals = np.full((len(FINGERS), 3), np.nan)
+        deepest = np.full(len(FINGERS), np.inf)
+        fromto = np.zeros(6)
+        before: list[np.ndarray | None] = [None] * len(FINGERS)
+        met = np.zeros(len(FINGERS), dtype=bool)
+        for step in range(len(self._preview)):
+            self._pose(palm, step)
+            for finger in np.flatnonzero(deepest > -depth):
+                pad = int(self._fingers[finger][0])
+                best, direction = np.inf, np.zeros(3)
+                for geom in self._object:
+                    distance = mujoco.mj_geomDistance(
+                        self._model, self._data, pad, int(geom), CLEARANCE_DISTMAX, fromto
+                    )
+                    if distance < best:
+                        best, direction = distance, fromto[:3] - fromto[3:]
+                deepest[finger] = min(deepest[finger], best)
+                if met[finger]:
+                    continue
+                length = float(np.linalg.norm(direction))
+                here = direction / length if best > 0.0 and length > 1e-9 else None
+                if best <= 0.0:
+                    met[finger] = True
+                    if before[finger] is not None:
+                        normals[finger] = before[finger]
+                before[finger] = here
+            if (deepest <= -depth).all():
+                break
+        return normals, deepest
+
+
+class Planner:
+    """The object's model at its pose as vision sees it (:meth:`observe`) and the robot's
+    model, on a private copy of the scene's model and its own ``MjData``: rays, the open
+    hand's clearance and closing preview, the whole arm's collision check at an IK solution.
+    Nothing here touches the simulation."""
 
     def __init__(self, robot: TrialRobot) -> None:
         scene = robot.scene
         self.robot = robot
-        self.data = mujoco.MjData(scene.model)
-        mujoco.mj_resetData(scene.model, self.data)
-        mujoco.mj_forward(scene.model, self.data)
-        self.scene = dataclasses.replace(scene, data=self.data)
-        spread = PRESHAPE_SPREAD[robot.config.contacts]
-        # The sampler's queries on the hand are place()'s (its closing preview included); the
-        # pads' preview of the regrasp runs over the close's whole range.
-        self.hand = OpenHandModel(scene, spread)
-        self.pads = OpenHandModel(scene, spread, PREVIEW)
-        self.axis = self.data.xmat[scene.object_body].reshape(3, 3)[:, 2].copy()
-        self.up = np.array([0.0, 0.0, 1.0])
+        # A private copy of the model whose reference configuration puts the object where
+        # vision sees it: the planner's MjData (and OpenHandModel's, reset to it) then hold the
+        # object there, and the simulation's model stays untouched.
+        self.model = copy.copy(scene.model)
+        self.data = mujoco.MjData(self.model)
+        self.scene = dataclasses.replace(scene, model=self.model, data=self.data)
         obj = object_spec(robot.config.object)
         table = scene.config
         self.obj = obj
-        self.centre = np.array([*table.object_xy, table.table_pos[2] + obj.half_height])
+        model, body = self.model, scene.object_body
+        joint = int(model.body_jntadr[body])
+        free = model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE
+        self._object_qpos = int(model.jnt_qposadr[joint]) if free else None
+        # The object's centre in its body frame, from its resting pose (the sampler's centre).
+        mujoco.mj_resetData(model, self.data)
+        mujoco.mj_kinematics(model, self.data)
+        resting = np.array([*table.object_xy, table.table_pos[2] + obj.half_height])
+        rotation = self.data.xmat[body].reshape(3, 3)
+        self._centre_in_body = rotation.T @ (resting - self.data.xpos[body])
+        self.up = np.array([0.0, 0.0, 1.0])
         self._ray_geom = np.zeros(1, dtype=np.int32)
         # The planner's own copy of the robot's model: its queries leave the trial's untouched.
         self.kin = RobotKinematics(table.base_pos, table.base_quat)
+        self.observe()
+
+    def observe(self) -> None:
+        """Take the object's pose as vision sees it now (the simulation's, read once): a failed
+        attempt may have pushed it, held on its soft weld or standing free (seed 26 of the
+        two-contact towel roll: 2.9 cm after its timeout, and it creeps back only about 0.5 mm
+        in 10 s, so the resting pose put every previewed pad 2-3 cm off the roll). The model's
+        reference configuration, the planner's ``MjData``, the hand models, the major axis and
+        the centre follow."""
+        robot, model, data = self.robot, self.model, self.data
+        body = robot.scene.object_body
+        if self._object_qpos is not None:
+            adr = self._object_qpos
+            model.qpos0[adr : adr + 7] = robot.data.qpos[adr : adr + 7]
+        mujoco.mj_resetData(model, data)
+        mujoco.mj_forward(model, data)
+        spread = PRESHAPE_SPREAD[robot.config.contacts]
+        # The sampler's queries on the hand are place()'s (its closing preview included); the
+        # pads' preview of the regrasp runs over the close's whole range.
+        self.hand = OpenHandModel(self.scene, spread)
+        self.pads = PadPreview(self.scene, spread, PREVIEW)
+        rotation = data.xmat[body].reshape(3, 3)
+        self.axis = rotation[:, 2].copy()
+        self.centre = data.xpos[body] + rotation @ self._centre_in_body
 
     def surface_distance(self, start: np.ndarray, direction: np.ndarray) -> float | None:
         scene = self.scene
@@ -281,20 +385,46 @@ class _Planner:
         return hit if hit >= 0 and scene.object_geom_mask[self._ray_geom[0]] else None
 
     def arm_for(
-        self, palm: pin.SE3, seed: np.ndarray, room: float = PREGRASP_LIMIT_ROOM
+        self,
+        palm: pin.SE3,
+        seed: np.ndarray,
+        room: float = PREGRASP_LIMIT_ROOM,
+        anywhere: bool = True,
     ) -> np.ndarray | None:
-        """The IK arm for ``palm`` from ``seed``, None unless exact and away from the limits."""
+        """The IK arm for ``palm`` from ``seed`` (and, if ``anywhere``, from the home pose when
+        that fails), None unless exact and away from the limits. A move from where the arm is
+        (``anywhere`` False) stays on the seed's branch: the home pose's may be the wrist
+        turned over, and the joint-space line to it swings the hand about."""
         robot, kin = self.robot, self.kin
         hand = (
             robot.robot.coupling[HAND_SLICE, robot.spread_var]
             * PRESHAPE_SPREAD[robot.config.contacts]
         )
-        for start in (seed, HOME_ARM_QPOS):
+        for start in (seed, HOME_ARM_QPOS) if anywhere else (seed,):
             arm, error = arm_configuration_for_palm(kin, palm, hand, arm_seed=start)
             left = np.minimum(arm - kin.lower[ARM_SLICE], kin.upper[ARM_SLICE] - arm)
             if error <= 1e-3 and left.min() >= room:
                 return arm
         return None
+
+    def palm_at(self, arm: np.ndarray) -> pin.SE3:
+        """The palm's pose with the arm at ``arm`` (the planner's copy of the robot's model)."""
+        kin = self.kin
+        q = np.zeros(kin.model.nq)
+        q[ARM_SLICE] = arm
+        kin.update(q)
+        return kin.placement(kin.frame_id(PALM_SITE)).copy()
+
+    def straight(self, start: np.ndarray, end: np.ndarray) -> bool:
+        """Whether the palm stays within :data:`LINE_DEVIATION` of the straight line between
+        its poses at arm ``start`` and ``end`` along the joint-space line between them (at
+        :data:`PATH_CHECKS` points): a back-off or a lift that goes where it says."""
+        a, b = self.palm_at(start).translation, self.palm_at(end).translation
+        for t in np.linspace(0.0, 1.0, PATH_CHECKS + 1)[1:-1]:
+            palm = self.palm_at(start + t * (end - start)).translation
+            if np.linalg.norm(palm - (a + t * (b - a))) > LINE_DEVIATION:
+                return False
+        return True
 
     def clear_at(self, arm: np.ndarray) -> bool:
         """Whether the robot at ``arm`` with the hand open touches neither the object's model
@@ -346,15 +476,16 @@ class _Planner:
 
     def deepened(self, pre: PreGrasp) -> tuple[PreGrasp | None, np.ndarray]:
         """``pre``, or ``pre`` moved in along its approach by the first of :data:`DEEPER` after
-        which the previewed close brings a pad of every virtual finger within
-        :data:`PAD_REACH` of the object's model (the guarded close would then feel it), and
-        the preview's normals; (None, normals) when none does."""
+        which the previewed close (:meth:`PadPreview.closing_sweep`) sweeps a pad of every
+        virtual finger at least :data:`PAD_DEPTH` into the object's model (the guarded close
+        would then feel it), and the preview's normals where the pads first meet the model;
+        (None, normals) when none does."""
         contacts = self.robot.config.contacts
         normals = np.full((len(FINGERS), 3), np.nan)
         for depth in DEEPER:
             palm = pin.SE3(pre.palm.rotation, pre.palm.translation + depth * pre.approach)
-            normals = self.pads.closing_normals(palm, PAD_REACH)
-            touched = np.isfinite(normals).all(axis=1)
+            normals, deepest = self.pads.closing_sweep(palm, PAD_DEPTH)
+            touched = np.isfinite(normals).all(axis=1) & (deepest <= -PAD_DEPTH)
             if all(touched[list(group)].any() for group in FINGER_GROUPS[contacts]):
                 return dataclasses.replace(pre, palm=palm), normals
         return None, normals
@@ -363,7 +494,7 @@ class _Planner:
         """The faces of the object's model the start ``pre`` puts the hand on: the face the
         palm's normal aims at (its ray's hit, an end face within :data:`END_FACE_BAND` of the
         model's top or bottom plane) and the faces where the previewed close brings a pad
-        (``normals``, :meth:`graspsim.posing.OpenHandModel.closing_normals`)."""
+        (``normals``, :meth:`PadPreview.closing_sweep`)."""
         faces = {face_of(n, self.axis) for n in normals if np.isfinite(n).all()}
         hit = self.surface_distance(pre.palm.translation, pre.approach)
         if hit is not None:
@@ -377,9 +508,71 @@ class _Planner:
         return faces
 
 
+class _Ways:
+    """The ways from the arm now (``seed``) to a retreat pose, on the model: joint-space lines
+    of :func:`move` through via poses, each line checked (:meth:`Planner.clear_between`).
+
+    The joint-space line from where a failed attempt left the arm straight to a new start
+    often sweeps the hand through the object (every one of the 146 reachable draws of seed 9
+    of the three-contact towel roll, after its ``joint_limit``): the new start may need the
+    wrist turned over or the elbow on the other side. So the way may first go to a *hub* clear
+    of the object, reached from the arm now by lines that are the same for every draw (checked
+    once): the arm now itself; the palm raised by one of :data:`CLEAR_RISES` on the arm's own
+    branch ("up"); the home pose, the palm facing down above the object, or that pose raised
+    :data:`HIGH_RISE` ("high"), straight or by way of an "up". From a hub it goes to the retreat
+    pose straight or by way of the retreat pose raised by one of :data:`OVER_RISES` ("above
+    the retreat"). Hubs are tried nearest first."""
+
+    def __init__(self, planner: Planner, seed: np.ndarray, margin: float) -> None:
+        self.planner, self.margin = planner, margin
+        clear = planner.clear_between
+        # Each hub: its arm pose, the via poses to it and their names.
+        self.hubs: list[tuple[np.ndarray, list[np.ndarray], list[str]]] = [(seed, [], [])]
+        palm = planner.palm_at(seed)
+        ups = []
+        for rise in CLEAR_RISES:
+            raised = pin.SE3(palm.rotation, palm.translation + rise * planner.up)
+            up = planner.arm_for(raised, seed, room=VIA_LIMIT_ROOM, anywhere=False)
+            if up is not None and planner.straight(seed, up) and clear(seed, up, margin):
+                ups.append(up)
+                self.hubs.append((up, [up], ["up"]))
+        home = np.asarray(HOME_ARM_QPOS, dtype=float)
+        top = planner.palm_at(home)
+        lifted = pin.SE3(top.rotation, top.translation + HIGH_RISE * planner.up)
+        high = planner.arm_for(lifted, home, room=VIA_LIMIT_ROOM, anywhere=False)
+        for name, pose in (("home", home), ("high", high)):
+            if pose is None:
+                continue
+            for via in ([], *([up] for up in ups)):
+                if clear(via[-1] if via else seed, pose, margin):
+                    self.hubs.append((pose, [*via, pose], ["up"] * len(via) + [name]))
+                    break
+
+    def to(
+        self, retreat: np.ndarray, back: pin.SE3, margin: float
+    ) -> tuple[list[np.ndarray], list[str]] | None:
+        """The via poses and their names of the first clear way from the arm now to the arm
+        ``retreat`` (the palm at ``back``), the open hand keeping ``margin`` from the object
+        and the table on the legs into it; None when none is clear."""
+        planner = self.planner
+        overs: list[np.ndarray | None] = []
+        for rise in OVER_RISES:
+            above = pin.SE3(back.rotation, back.translation + rise * planner.up)
+            over = planner.arm_for(above, retreat, room=VIA_LIMIT_ROOM, anywhere=False)
+            ok = over is not None and planner.clear_between(over, retreat, margin)
+            overs.append(over if ok else None)
+        for hub, via, names in self.hubs:
+            if planner.clear_between(hub, retreat, margin):
+                return via, names
+            for over in overs:
+                if over is not None and planner.clear_between(hub, over, margin):
+                    return [*via, over], [*names, "above the retreat"]
+        return None
+
+
 def plan(
     robot: TrialRobot,
-    planner: _Planner,
+    planner: Planner,
     rng: np.random.Generator,
     avoid: set[str],
     failed_approaches: Sequence[np.ndarray],
@@ -396,6 +589,7 @@ def plan(
     # The way to the retreat pose keeps TRANSIT_CLEARANCE, or what the hand has now if less
     # (the back-off may have been cut short), less 2 mm,
     start_margin = min(TRANSIT_CLEARANCE, max(planner.hand_clearance_at(seed_arm) - 0.002, 0.0))
+    ways = _Ways(planner, seed_arm, start_margin)
     for draw in range(REGRASP_DRAWS):
         if cfg.contacts == 2 and draw % LINE_ANGLE_DRAWS == 0:
             line_angle = draw_line_angle(rng)
@@ -433,20 +627,13 @@ def plan(
             continue
         if not planner.clear_between(retreat, arm):
             continue
-        path = [retreat, arm]
         # Nor more than the hand will have at the retreat pose, less 2 mm.
         margin = min(start_margin, max(planner.hand_clearance_at(retreat) - 0.002, 0.0))
-        if not planner.clear_between(seed_arm, retreat, margin):
-            # Not straight there: by way of the retreat pose raised LIFT (off the object's top).
-            above = pin.SE3(back.rotation, back.translation + LIFT * planner.up)
-            over = planner.arm_for(above, retreat, room=VIA_LIMIT_ROOM)
-            if over is None or not (
-                planner.clear_between(seed_arm, over, margin)
-                and planner.clear_between(over, retreat, margin)
-            ):
-                continue
-            path = [over, retreat, arm]
-        planned = Planned(pre, path, avoided=",".join(sorted(avoid)))
+        way = ways.to(retreat, back, margin)
+        if way is None:
+            continue
+        path, names = [*way[0], retreat, arm], [*way[1], "retreat", "pre-grasp"]
+        planned = Planned(pre, path, avoided=",".join(sorted(avoid)), names=names)
         if not on_avoided:
             return planned
         fallback = dataclasses.replace(
@@ -491,7 +678,7 @@ class Transit:
 
 def transit(
     robot: TrialRobot,
-    planner: _Planner,
+    planner: Planner,
     rng: np.random.Generator,
     avoid: set[str],
     failed_approaches: Sequence[np.ndarray],
@@ -499,43 +686,55 @@ def transit(
     """Open the hand, back off along the palm normal, plan the new pre-grasp and go there (in
     along its approach), then settle and tare the load cells as place() does."""
     result = Transit()
-    # 1. Open the hand and back off along the palm's normal at once (the pads leave the object
-    # as the palm retreats), the spread held.
+    # 1. Open the hand, then back off along the palm's normal, the spread held: no finger
+    # still round the object drags it on its soft weld as the palm retreats. The back-off is
+    # the IK from the arm now, on its branch, its joint-space line straight (LINE_DEVIATION).
     seed = robot.q_target[robot.arm_vars].copy()
-    for distance in (BACK_OFF, BACK_OFF / 2, BACK_OFF / 4):
+    for distance in BACK_OFFS:
         arm = planner.arm_for(
-            _palm_backed_off(robot, planner.kin, distance), seed, room=BACK_OFF_LIMIT_ROOM
+            _palm_backed_off(robot, planner.kin, distance),
+            seed,
+            room=BACK_OFF_LIMIT_ROOM,
+            anywhere=False,
         )
-        if arm is not None:
+        if arm is not None and planner.straight(seed, arm):
             break
     else:
         result.failure = "regrasp: no arm pose to back off to"
         return result
     goal = robot.q_target.copy()
-    goal[robot.arm_vars] = arm
     goal[robot.inner_vars] = robot.joint_limit.lower[robot.inner_vars]
+    if _leg(robot, goal, result, "opening") is None:
+        return result
+    goal[robot.arm_vars] = arm
     if _leg(robot, goal, result, "backing off") is None:
         return result
-    # 2. Up, away from the table, before the hand turns to the new start.
+    # 2. Up, away from the table, before the hand turns to the new start, if that is clear of
+    # the object where vision sees it now (on a palm that faces the side of the roll, the
+    # fingers would drag it up by its top rim).
+    planner.observe()
     palm = _palm_backed_off(robot, planner.kin, 0.0)
+    seed = robot.q_target[robot.arm_vars].copy()
     arm = planner.arm_for(
         pin.SE3(palm.rotation, palm.translation + LIFT * planner.up),
-        robot.q_target[robot.arm_vars],
+        seed,
         room=BACK_OFF_LIMIT_ROOM,
+        anywhere=False,
     )
-    if arm is not None:
+    if arm is not None and planner.straight(seed, arm) and planner.clear_between(seed, arm):
         goal = robot.q_target.copy()
         goal[robot.arm_vars] = arm
         if _leg(robot, goal, result, "lifting") is None:
             return result
-    # 3. Plan from what was sensed, then the retreat pose and in along the approach.
+    # 3. Plan from what was sensed, on the object where vision sees it now (the hand is off
+    # it), then the retreat pose and in along the approach.
+    planner.observe()
     planned = plan(robot, planner, rng, avoid, failed_approaches, robot.q_target[robot.arm_vars])
     result.planned = planned
     if planned.pregrasp is None:
         result.failure = planned.reason
         return result
-    names = ("above the retreat", "retreat", "pre-grasp")[-len(planned.path) :]
-    for arm, what in zip(planned.path, names, strict=True):
+    for arm, what in zip(planned.path, planned.names, strict=True):
         goal = robot.q_target.copy()
         goal[robot.arm_vars] = arm
         goal[robot.spread_var] = planned.pregrasp.spread
@@ -547,9 +746,13 @@ def transit(
             result.failure = f"regrasp: the arm did not reach the {what} pose"
             return result
     # 4. As place(): hold there with the hand open, settle, tare; a fresh contact memory. The
-    # collision avoidance may have held the arm short of the pre-grasp (a link nearer the
-    # object than its minimum distance there): the start is then where it stopped.
-    robot.hold(robot.q_target[robot.arm_vars].copy(), planned.pregrasp.spread)
+    # move's approach is exponential and stops within MOVE_TOLERANCE of its goal, which left
+    # the palm about 1 mm short of the pre-grasp along the approach: on arrival the targets
+    # take the planned arm itself (the previewed close is from there). The collision
+    # avoidance may have held the arm short of the pre-grasp (a link nearer the object than
+    # its minimum distance there): the start is then where it stopped.
+    start = planned.path[-1] if arrived else robot.q_target[robot.arm_vars]
+    robot.hold(np.array(start, dtype=float), planned.pregrasp.spread)
     robot.settle(TARE_SETTLE_S)
     robot.sensor.tare(robot.data)
     _fresh_memory(robot)
@@ -572,12 +775,13 @@ def regrasp(
     start contacts (for the record)."""
     attempts = [first]
     orientation_initial = first.orientation_initial
-    planner = _Planner(robot)
+    planner = Planner(robot)
     avoid: set[str] = set()
     failed = [np.asarray(first.approach)] if first.approach else []
     for _ in range(robot.config.regrasps):
         if synthesis.outcome not in REGRASP_OUTCOMES:
             break
+        planner.observe()
         faces = sensed_faces(synthesis.trace, planner.axis)
         if not faces:
             faces = sensed_faces([_sensed_now(robot)], planner.axis)
