@@ -255,6 +255,19 @@ def friction_end_law(
     return _hold(v, _stopped(contacts, pad_friction, escape, parallel_tol))
 
 
+def _end_of(defaults: Mapping[str, float | bool]):
+    """The spec's ``end``: the law holds (:func:`_stopped`, with the law's own ``escape`` and
+    ``parallel_tol`` unless the caller's parameters give them)."""
+
+    def end(contacts: Contacts, params: Mapping[str, float | bool]) -> bool:
+        mu = float(params.get("pad_friction", defaults.get("pad_friction", PAD_FRICTION)))
+        escape = bool(params.get("escape", defaults.get("escape", False)))
+        tol = float(params.get("parallel_tol", defaults.get("parallel_tol", PARALLEL_TOL)))
+        return bool(_stopped(contacts, mu, escape, tol))
+
+    return end
+
+
 def _phase_of(inner: LawSpec):
     def phase(contacts: Contacts, params: Mapping[str, float | bool]) -> str | None:
         mu = float(params.get("pad_friction", PAD_FRICTION))
@@ -313,6 +326,7 @@ def friction_law(
         needs_curvature=spec.needs_curvature,
         closed_loop_params=MappingProxyType(dict(spec.closed_loop_params)),
         phase=_phase_of(spec),
+        end=_end_of({**defaults, "pad_friction": pad_friction}),
     )
 
 
@@ -321,4 +335,5 @@ SPEC = LawSpec(
     "beyond the paper",
     friction_end_law,
     phase=_phase_of(APPROX_NULL_SPACE),
+    end=_end_of({"pad_friction": PAD_FRICTION, "escape": True, "parallel_tol": PARALLEL_TOL}),
 )

@@ -39,6 +39,10 @@ class LawSpec:
         closed_loop_params: parameters to run the law with on sensed contacts, where they differ
             from the function's kinematic defaults (the caller's own parameters override them).
         phase: for laws with internal phases, the name of the current one (None otherwise).
+        end: the law's own end of the grasp, for laws that accept a grasp whose residuals of
+            eqs. (1)-(2) have not vanished (``friction_end``: the contacts admit equilibrium in
+            the assumed friction cones); a closed loop counts a tick it returns True on as
+            converged, as it does one inside the residuals' tolerances. None: the residuals only.
     """
 
     name: str
@@ -49,6 +53,12 @@ class LawSpec:
         default_factory=lambda: MappingProxyType({})
     )
     phase: Callable[[Contacts, Mapping[str, float | bool]], str | None] = _no_mode
+    end: Callable[[Contacts, Mapping[str, float | bool]], bool] | None = None
+
+    def ended(self, contacts: Contacts, params: Mapping[str, float | bool]) -> bool:
+        """Whether the law's own end of the grasp (``end``) holds for ``contacts`` (one contact
+        set); False for a law without one."""
+        return self.end is not None and bool(self.end(contacts, params))
 
     def mode(self, contacts: Contacts, params: Mapping[str, float | bool]) -> str:
         """What the law does for ``contacts`` (one contact set): escaping parallel opposition

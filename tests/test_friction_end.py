@@ -176,6 +176,11 @@ def test_the_law_stops_below_the_threshold_and_is_eq25_above():
     assert spec.mode(held, {}) == HOLDING and spec.mode(off, {}) == "friction_end"
     assert spec.mode(held, {"pad_friction": 0.1}) == "friction_end"
     LAW_SPECS.check_params("friction_end", {"pad_friction": 0.5, "damping": 0.1})
+    # Its own end of the grasp (LawSpec.ended, what a closed loop counts as converged) is
+    # exactly where it holds: below the threshold, not in parallel opposition.
+    assert spec.ended(held, {}) and not spec.ended(off, {})
+    assert not spec.ended(held, {"pad_friction": 0.13})
+    assert not LAW_SPECS["approx_null_space"].ended(held, {})
     # three contacts: the LP at μ = pad_friction
     ring = _ring(math.radians(80.0))  # μ = cot 80° = 0.176
     assert np.array_equal(friction_end_law(ring), np.zeros((3, 3)))
@@ -192,6 +197,7 @@ def test_friction_law_wraps_any_spec():
     assert np.array_equal(spec.law(held), np.zeros((2, 3)))
     assert np.array_equal(spec.law(held, pad_friction=0.1), FORCE.law(held))
     assert spec.mode(held, {}) == HOLDING
+    assert spec.ended(held, {}) and not spec.ended(held, {"pad_friction": 0.1})
     with pytest.raises(ValueError, match="pad_friction"):
         friction_law(spec)
 

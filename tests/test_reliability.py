@@ -31,7 +31,7 @@ from pathlib import Path
 
 import pytest
 
-from controllers import LAWS
+from controllers import LAW_SPECS, LAWS
 from experiments import records as record_files
 from experiments import towel_roll
 from experiments.batch import run_batch
@@ -397,14 +397,16 @@ def test_a_run_leaves_no_temporary_files(tmp_path, monkeypatch):
 #: law, every law held and free, ...): i mod 3, i mod 2 and i mod 5 run through all their pairs
 #: (15 = 3 x 5 >= 2 x 5), and hold flips for i = 5..9. A trial's time here is mostly its
 #: placement (max_ticks is small); the slow soak runs the full product.
+#: The paper's five laws (the registry's laws beyond the paper run in the slow soak).
+SOAK_LAWS = sorted(name for name in LAWS if LAW_SPECS[name].equation != "beyond the paper")
 SOAK_FACTORS = [
-    (sorted(OBJECTS)[i % 3], 2 + i % 2, sorted(LAWS)[i % 5], (i // 5) % 2 == 0) for i in range(15)
+    (sorted(OBJECTS)[i % 3], 2 + i % 2, SOAK_LAWS[i % 5], (i // 5) % 2 == 0) for i in range(15)
 ]
 SOAK_CONFIGS = [
     TrialConfig(object=obj, contacts=contacts, law=law, hold_object=held, max_ticks=12)
     for obj, contacts, law, held in SOAK_FACTORS
 ]
-#: The full product (60 configurations), for the slow soak.
+#: The full product (every registered law: 72 configurations), for the slow soak.
 ALL_CONFIGS = [
     TrialConfig(object=obj, contacts=contacts, law=law, hold_object=held, max_ticks=150)
     for obj in sorted(OBJECTS)
@@ -449,7 +451,7 @@ def _without_wall(record: dict) -> dict:
 def test_soak_covers_every_factor():
     objects, contacts, laws, held = (set(f) for f in zip(*SOAK_FACTORS, strict=True))
     assert objects == set(OBJECTS) and contacts == {2, 3}
-    assert laws == set(LAWS) and held == {True, False}
+    assert len(SOAK_LAWS) == 5 and laws == set(SOAK_LAWS) and held == {True, False}
     for a, b in itertools.combinations(range(4), 2):
         pairs = {(f[a], f[b]) for f in SOAK_FACTORS}
         assert len(pairs) == len({f[a] for f in SOAK_FACTORS}) * len({f[b] for f in SOAK_FACTORS})

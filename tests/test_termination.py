@@ -157,3 +157,16 @@ def test_a_tipped_object_takes_precedence_over_convergence():
     # Held (the weld), the same displacement is not a stop: the tick converges.
     stop = held.after_step(robot, True, 0.0, 0.0)
     assert stop is not None and stop.outcome == Outcome.CONVERGED
+
+
+def test_the_laws_own_end_counts_as_converged_only_with_a_grasp(scene):
+    # A law's own end (the friction-aware end, LawSpec.ended) converges a tick whose residuals
+    # are far outside the tolerances; without a grasp it does not.
+    termination, robot = _termination(scene, converge_ticks=2)
+    assert termination.after_step(robot, True, 1.0, 1.0, ended=True) is None
+    assert termination.after_step(robot, False, 1.0, 1.0, ended=True) is None
+    assert termination.after_step(robot, True, 1.0, 1.0, ended=True) is None
+    stop = termination.after_step(robot, True, 1.0, 1.0, ended=True)
+    assert stop is not None and stop.outcome == Outcome.CONVERGED
+    termination, robot = _termination(scene, converge_ticks=1)
+    assert termination.after_step(robot, True, 1.0, 1.0, ended=False) is None

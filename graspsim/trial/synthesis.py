@@ -90,7 +90,8 @@ def synthesize(
         robot.step()
         physics_at = clock()
         _record(robot, result, sensed, velocities, eps_f, eps_m, mode, log)
-        stop = termination.after_step(robot, grasp is not None, eps_f, eps_m)
+        ended = grasp is not None and spec.ended(grasp.virtual, law_params)
+        stop = termination.after_step(robot, grasp is not None, eps_f, eps_m, ended)
         if observers:
             stamps = (started, sensed_at, law_at, qp_at, physics_at)
             _observe(observers, robot, tick, sensed, velocities, mode, ctrl_before, stamps)

@@ -43,19 +43,25 @@ class Termination:
         return self.lost_for > self.config.lost_ticks
 
     def after_step(
-        self, robot: TrialRobot, grasping: bool, eps_f: float, eps_m: float
+        self,
+        robot: TrialRobot,
+        grasping: bool,
+        eps_f: float,
+        eps_m: float,
+        ended: bool = False,
     ) -> Stop | None:
         """After the tick's physics: the outcome this tick ends with (``None``: go on). Every
-        counter advances on every tick, whichever condition fires."""
+        counter advances on every tick, whichever condition fires. A tick converges inside the
+        residuals' tolerances (eqs. 1-2), or where the law's own end of the grasp holds
+        (``ended``, :meth:`controllers.LawSpec.ended`: the friction-aware end)."""
         cfg = self.config
         self.motion.observe()  # exact for the tipped check, cheap while well inside its limits
         stop = check_stop(robot.scene)
         if stop is None and not cfg.hold_object:
             stop = check_tipped(self.motion)
-        converged = (
-            grasping
-            and math.sqrt(2 * eps_f) < cfg.f_tolerance
-            and math.sqrt(2 * eps_m) < cfg.m_tolerance
+        converged = grasping and (
+            ended
+            or (math.sqrt(2 * eps_f) < cfg.f_tolerance and math.sqrt(2 * eps_m) < cfg.m_tolerance)
         )
         self.converged_for = self.converged_for + 1 if converged else 0
         if stop is None and self.converged_for >= cfg.converge_ticks:
