@@ -1,6 +1,9 @@
-"""Shared fixtures: the robot file alone in MuJoCo and Pinocchio, and a seeded generator."""
+"""Shared fixtures: the robot file alone in MuJoCo and Pinocchio, and a seeded generator; and
+``--shuffle SEED``, which runs the collected tests in a shuffled order (docs/testing.md)."""
 
 from __future__ import annotations
+
+import random
 
 # isort: off
 import graspsim  # noqa: F401  (first: pins the BLAS kernels before numpy loads)
@@ -12,6 +15,43 @@ import pytest
 
 from graspsim.kinematics import load_pinocchio
 from graspsim.model_files import ROBOT_XML
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption(
+        "--shuffle",
+        metavar="SEED",
+        type=int,
+        default=None,
+        help="run the tests in an order shuffled with random.Random(SEED): the files in a "
+        "shuffled order, and the tests of each file shuffled among themselves (default: the "
+        "files' order)",
+    )
+
+
+def pytest_report_header(config: pytest.Config) -> str | None:
+    seed = config.getoption("shuffle")
+    return None if seed is None else f"tests shuffled: --shuffle {seed}"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """With ``--shuffle SEED``: the files in an order drawn by ``random.Random(SEED)``, then each
+    file's tests in a drawn order. A file's tests stay together so that its module-scoped fixtures
+    (closed-loop trials, batches) are built once, as in the default order; a test that depends on
+    another's state, in its own file or another, still meets a different predecessor."""
+    seed = config.getoption("shuffle")
+    if seed is None:
+        return
+    draw = random.Random(seed)
+    files: dict[str, list[pytest.Item]] = {}
+    for item in items:
+        files.setdefault(item.nodeid.split("::", 1)[0], []).append(item)
+    order = list(files)
+    draw.shuffle(order)
+    items[:] = []
+    for name in order:
+        draw.shuffle(files[name])
+        items.extend(files[name])
 
 
 @pytest.fixture(scope="session")
