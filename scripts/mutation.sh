@@ -17,8 +17,8 @@ if [ $# -eq 0 ]; then
     echo "usage: scripts/mutation.sh PATTERN... (for example \"controllers.*\")" >&2
     exit 2
 fi
-mutmut run --max-children "${MUTMUT_CHILDREN:-1}" "$@"
-mutmut results --all true | python - "$@" <<'EOF'
+score="$(
+    cat <<'EOF'
 import fnmatch
 import re
 import sys
@@ -44,3 +44,6 @@ for module in sorted(counts, key=lambda m: (m == "all", m)):
         f" {score:>7}"
     )
 EOF
+)"
+mutmut run --max-children "${MUTMUT_CHILDREN:-1}" "$@"
+mutmut results --all true | python -c "$score" "$@"
