@@ -29,9 +29,11 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     )
 
 
-def pytest_report_header(config: pytest.Config) -> str | None:
+def pytest_terminal_summary(terminalreporter, exitstatus: int, config: pytest.Config) -> None:
+    """The seed of a shuffled run, last (the suite runs with -q, which hides the header)."""
     seed = config.getoption("shuffle")
-    return None if seed is None else f"tests shuffled: --shuffle {seed}"
+    if seed is not None:
+        terminalreporter.write_line(f"tests shuffled: --shuffle {seed}")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
