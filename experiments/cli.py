@@ -562,10 +562,10 @@ def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None
         type=object_name,
         default=TrialConfig.object,
         help="towel_roll (default), squirt_bottle (squirt), detergent_bottle (detergent), the "
-        "shipped mug, rounded_box, hex_bottle, egg, or a PATH: a mesh (.obj, .stl, .ply) or an "
-        "MJCF file with one body (its make: --set object.mass=0.3, object.scale=0.001, "
-        "object.friction, object.density, object.rest=as_given, object.axis; or [object] in "
-        "--config)",
+        "shipped mug, rounded_box, hex_bottle, egg, cup, flower_pot, or a PATH: a mesh (.obj, "
+        ".stl, .ply) or an MJCF file with one body (its make: --set object.mass=0.3, "
+        "object.scale=0.001, object.friction, object.density, object.rest=as_given, object.axis; "
+        "or [object] in --config)",
     )
     parser.add_argument(
         "--contacts",

@@ -27,6 +27,10 @@ from graspsim.user_objects import is_object_path
 
 #: Trials per object by default: over 20, as issue 24's targets ask.
 DEFAULT_TRIALS = 24
+#: The objects run when none is given: the shipped shapes of issue 24's targets. The tapered cup
+#: and flower pot (also shipped) are left to ``--object``: the default law cannot finish them
+#: (``--law friction_end`` does; docs/results.md, "Objects beyond the paper").
+DEFAULT_OBJECTS = ("mug", "rounded_box", "hex_bottle", "egg")
 
 
 def build_parser() -> OneLineParser:
@@ -42,7 +46,8 @@ def build_parser() -> OneLineParser:
         type=object_name,
         default=None,
         help="an object (a name, or a mesh .obj/.stl/.ply or MJCF .xml file); repeatable "
-        f"(default: {', '.join(SHIPPED_OBJECTS)})",
+        f"(default: {', '.join(DEFAULT_OBJECTS)}; shipped too: "
+        f"{', '.join(sorted(set(SHIPPED_OBJECTS) - set(DEFAULT_OBJECTS)))})",
     )
     add_batch_arguments(
         parser, f"trials per object (default {DEFAULT_TRIALS})", "out/objects/<object>"
@@ -58,7 +63,7 @@ def folder_name(name: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    objects = args.object or list(SHIPPED_OBJECTS)
+    objects = args.object or list(DEFAULT_OBJECTS)
     trials = args.trials or DEFAULT_TRIALS
     if trials > SEED_STRIDE:
         parser.error(f"argument --trials: at most {SEED_STRIDE} trials per run")

@@ -129,7 +129,8 @@ OBJECTS: dict[str, ObjectSpec] = {
 #: scripts/make_objects.py from trimesh primitives and booleans): name -> MJCF. Their geometry is
 #: read from the files.
 SHIPPED_OBJECTS: dict[str, Path] = {
-    name: object_xml(name) for name in ("mug", "rounded_box", "hex_bottle", "egg")
+    name: object_xml(name)
+    for name in ("mug", "rounded_box", "hex_bottle", "egg", "cup", "flower_pot")
 }
 
 #: Separates a variant's base object from its scales in a variant key.
