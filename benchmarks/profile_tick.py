@@ -26,8 +26,9 @@ from collections import Counter
 from collections.abc import Callable
 
 import mujoco
+from bench_trial import Recorder, replay  # the bare replay's one definition (run as a script)
 
-from graspsim.trial import Tick, TrialConfig, TrialObserver, run_trial
+from graspsim.trial import TrialConfig, run_trial
 
 #: (module, qualified name, depth in the tick's call tree) of every timed function.
 FUNCTIONS = (
@@ -139,41 +140,6 @@ class Profile:
         setattr(owner, attribute, timed)
 
 
-class Commands(TrialObserver):
-    """The control phase's start state and every tick's servo ramp, for the bare replay."""
-
-    def __init__(self) -> None:
-        self.model: mujoco.MjModel | None = None
-        self.start: mujoco.MjData | None = None
-        self.ticks: list[Tick] = []
-
-    def control_started(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        self.model, self.start = model, mujoco.MjData(model)
-        mujoco.mj_copyData(self.start, model, data)
-
-    def tick(self, tick: Tick) -> None:
-        self.ticks.append(tick)
-
-
-def bare_replay(commands: Commands) -> float:
-    """CPU seconds of bare ``mj_step`` calls over the recorded ramps from the recorded start."""
-    model = commands.model
-    data = mujoco.MjData(model)
-    mujoco.mj_copyData(data, model, commands.start)
-    ramps = []
-    for tick in commands.ticks:
-        ctrl = tick.ctrl_before.copy()
-        increment = (tick.setpoint - ctrl) / tick.substeps
-        for _ in range(tick.substeps):
-            ctrl += increment
-            ramps.append(ctrl.copy())
-    begin = time.thread_time()
-    for ctrl in ramps:
-        data.ctrl[:] = ctrl
-        mujoco.mj_step(model, data)
-    return time.thread_time() - begin
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[17, 3])
@@ -205,11 +171,11 @@ def main() -> None:
     ticks, bare, begin = 0, 0.0, time.thread_time()
     recorded = []
     for seed in args.seeds:
-        commands = Commands()
+        commands = Recorder()
         ticks += run_trial(config, seed, observers=[commands]).ticks
         recorded.append(commands)
     whole = time.thread_time() - begin
-    bare = sum(bare_replay(commands) for commands in recorded)
+    bare = sum(replay(commands, mujoco.mj_step)[0] for commands in recorded)
     procedure = "no avoidance" if args.no_avoidance else "avoidance on"
     procedure += f", {args.force_loop} force loop, object {'free' if args.free_object else 'held'}"
     print(

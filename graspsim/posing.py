@@ -169,6 +169,21 @@ class OpenHandModel:
         self._pose(palm, 0)
         return self._distance(self._rigid, self._object)
 
+    def pad_to_object(self, finger: int, fromto: np.ndarray) -> tuple[float, np.ndarray | None]:
+        """The signed distance (m) of ``finger``'s pad to the object's model as posed now, and the
+        object's outward unit normal there (from the nearest points, ``mj_geomDistance``'s
+        witness segment, written into ``fromto``), ``None`` when the pad overlaps the model."""
+        pad = int(self._fingers[finger][0])
+        best, direction = np.inf, np.zeros(3)
+        for geom in self._object:
+            distance = mujoco.mj_geomDistance(
+                self._model, self._data, pad, int(geom), CLEARANCE_DISTMAX, fromto
+            )
+            if distance < best:
+                best, direction = distance, fromto[:3] - fromto[3:]
+        length = float(np.linalg.norm(direction))
+        return best, (direction / length if best > 0.0 and length > 1e-9 else None)
+
     def closing_touch(self, palm: pin.SE3) -> np.ndarray:
         """Per finger (FINGERS order), the inner angle of :data:`CLOSING_PREVIEW` at which its pad
         first meets the object as all fingers close together from ``palm``, or ``inf`` when it
@@ -209,16 +224,7 @@ class OpenHandModel:
         for step in range(len(self._preview)):
             self._pose(palm, step)
             for finger in np.flatnonzero(~done):
-                pad = int(self._fingers[finger][0])
-                best, direction = np.inf, np.zeros(3)
-                for geom in self._object:
-                    distance = mujoco.mj_geomDistance(
-                        self._model, self._data, pad, int(geom), CLEARANCE_DISTMAX, fromto
-                    )
-                    if distance < best:
-                        best, direction = distance, fromto[:3] - fromto[3:]
-                length = float(np.linalg.norm(direction))
-                here = direction / length if best > 0.0 and length > 1e-9 else None
+                best, here = self.pad_to_object(finger, fromto)
                 if best <= reach:
                     done[finger] = True
                     normal = here if here is not None else before[finger]

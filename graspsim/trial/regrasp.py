@@ -61,7 +61,6 @@ from graspsim.ground_truth import collisions
 from graspsim.kinematics import RobotKinematics
 from graspsim.model_files import object_spec
 from graspsim.posing import (
-    CLEARANCE_DISTMAX,
     PALM_SITE,
     OpenHandModel,
     arm_configuration_for_palm,
@@ -297,19 +296,10 @@ class PadPreview(OpenHandModel):
         for step in range(len(self._preview)):
             self._pose(palm, step)
             for finger in np.flatnonzero(deepest > -depth):
-                pad = int(self._fingers[finger][0])
-                best, direction = np.inf, np.zeros(3)
-                for geom in self._object:
-                    distance = mujoco.mj_geomDistance(
-                        self._model, self._data, pad, int(geom), CLEARANCE_DISTMAX, fromto
-                    )
-                    if distance < best:
-                        best, direction = distance, fromto[:3] - fromto[3:]
+                best, here = self.pad_to_object(finger, fromto)
                 deepest[finger] = min(deepest[finger], best)
                 if met[finger]:
                     continue
-                length = float(np.linalg.norm(direction))
-                here = direction / length if best > 0.0 and length > 1e-9 else None
                 if best <= 0.0:
                     met[finger] = True
                     if before[finger] is not None:
