@@ -63,13 +63,11 @@ FINISH = (
     "combine_tip_contacts",
     "grasp_contacts",
     "ObjectMotion.pushed",
-    "ObjectMotion.settle",
 )
 #: The functions timed only inside ``_finish_record`` (module, qualified name).
 FINISH_ONLY = (
     ("graspsim.trial.synthesis", "combine_tip_contacts"),
     ("graspsim.ground_truth", "ObjectMotion.pushed"),
-    ("graspsim.ground_truth", "ObjectMotion.settle"),
 )
 #: CPU µs per control tick each function may take (docs/results.md, "Where a trial's time
 #: goes"): the issue's split (hybrid layer 250, sensing 50, grouping 30, record 30, stop check

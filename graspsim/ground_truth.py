@@ -5,6 +5,7 @@ Nothing here may feed a controller (docs/design.md: only sensed quantities drive
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -168,82 +169,52 @@ class ObjectMotion:
     :meth:`over`) and the net-force figures (N).
     """
 
-    #: How far inside both limits (rad of tilt as a cosine, m) a pose's plain-float bound must
-    #: keep for its exact figures to wait (:meth:`observe`): far more than their last bits.
-    BOUND_MARGIN = 1e-9
-
     def __init__(self, scene: Scene) -> None:
         self.scene = scene
         data, body = scene.data, scene.object_body
         self.position0 = data.xpos[body].copy()
         self.rotation0 = data.xmat[body].reshape(3, 3).copy()
-        self._max_tilt = 0.0
-        self._max_translation = 0.0
         self.net_forces: list[float] = []
-        # Poses observed inside the bound, their exact figures not yet taken (:meth:`settle`).
-        self._pending: list[tuple[list[float], list[float]]] = []
+        # The smallest cosine of the tilt and the largest squared translation so far: the tilt
+        # and the translation are monotone in them, so their largest values follow at once.
+        self._min_cosine = 1.0
+        self._max_distance2 = 0.0
         self._start = self.position0.tolist()
         self._axis0 = self.rotation0[:, 2].tolist()
-        self._cos_bound = float(np.cos(TIPPED_TILT)) + self.BOUND_MARGIN
-        self._distance_bound = (MOVED_DISTANCE - self.BOUND_MARGIN) ** 2
 
     @property
     def max_tilt(self) -> float:
         """The largest tilt so far (rad)."""
-        self.settle()
-        return self._max_tilt
+        return math.acos(min(max(self._min_cosine, -1.0), 1.0))
 
     @property
     def max_translation(self) -> float:
         """The largest translation so far (m)."""
-        self.settle()
-        return self._max_translation
+        return math.sqrt(self._max_distance2)
 
-    def _tilt(self, rotation: np.ndarray | None = None) -> float:
-        if rotation is None:
-            rotation = self.scene.data.xmat[self.scene.object_body]
-        axis = rotation.reshape(3, 3)[:, 2]
+    def _tilt(self) -> float:
+        axis = self.scene.data.xmat[self.scene.object_body].reshape(3, 3)[:, 2]
         return float(np.arccos(np.clip(axis @ self.rotation0[:, 2], -1.0, 1.0)))
 
-    def _translation(self, position: np.ndarray | None = None) -> float:
-        if position is None:
-            position = self.scene.data.xpos[self.scene.object_body]
-        return float(np.linalg.norm(position - self.position0))
+    def _translation(self) -> float:
+        return float(np.linalg.norm(self.scene.data.xpos[self.scene.object_body] - self.position0))
 
     def update(self, truth: TrueContacts) -> None:
-        """One tick: the object's pose now (:meth:`moved`) and the fingertips' forces
+        """One tick: the object's pose now (:meth:`observe`) and the fingertips' forces
         (:meth:`pushed`)."""
-        self.moved()
+        self.observe()
         self.pushed(truth.forces)
 
     def observe(self) -> None:
-        """One tick of the object's pose, as :meth:`moved` but cheaply: the pose is kept, and
-        its exact tilt and translation are worked out at once only when a plain-float bound
-        cannot keep it :attr:`BOUND_MARGIN` inside both limits (then with every pose kept
-        before it, in order); the others wait for :meth:`settle`. :meth:`over` is exact
-        either way (a pose inside the bound cannot cross a limit), and so is every figure."""
+        """One tick of the object's pose: the cosine of its tilt and its squared translation,
+        in plain floats (3-vectors: numpy's per-call cost would exceed the arithmetic)."""
         data, body = self.scene.data, self.scene.object_body
-        position, r = data.xpos[body].tolist(), data.xmat[body].tolist()
-        self._pending.append((position, r))
-        (x, y, z), (x0, y0, z0) = position, self._start
-        a0, a1, a2 = self._axis0  # r is row-major: the major axis (z) is its third column
-        cosine = r[2] * a0 + r[5] * a1 + r[8] * a2
-        distance = (x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2
-        if not (cosine >= self._cos_bound and distance <= self._distance_bound):
-            self.settle()
-
-    def settle(self) -> None:
-        """Take the exact figures of the poses :meth:`observe` kept, in tick order."""
-        for position, rotation in self._pending:  # as floats: the same numbers, bit for bit
-            self.moved(np.array(position), np.array(rotation))
-        self._pending.clear()
-
-    def moved(self, position: np.ndarray | None = None, rotation: np.ndarray | None = None) -> None:
-        """Keep the largest tilt and translation: of the object's pose now, or of one read
-        earlier (``position``: its ``xpos``, ``rotation``: its ``xmat``, 9 numbers), in tick
-        order."""
-        self._max_tilt = max(self._max_tilt, self._tilt(rotation))
-        self._max_translation = max(self._max_translation, self._translation(position))
+        (x, y, z), r = data.xpos[body].tolist(), data.xmat[body].tolist()
+        (x0, y0, z0), (a0, a1, a2) = self._start, self._axis0
+        # r is row-major: the major axis (z) is its third column.
+        self._min_cosine = min(self._min_cosine, r[2] * a0 + r[5] * a1 + r[8] * a2)
+        distance2 = (x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2
+        self._max_distance2 = max(self._max_distance2, distance2)
 
     def pushed(self, forces: np.ndarray) -> None:
         """Keep the horizontal part of the net force of the fingertips' ``forces`` (per finger,
@@ -252,13 +223,11 @@ class ObjectMotion:
         self.net_forces.append(float(np.hypot(net[0], net[1])))
 
     def over(self) -> bool:
-        """Whether the object has tipped past 20° or moved more than 2 cm so far (the poses
-        still waiting for :meth:`settle` are inside both limits)."""
-        return self._max_tilt > TIPPED_TILT or self._max_translation > MOVED_DISTANCE
+        """Whether the object has tipped past 20° or moved more than 2 cm so far."""
+        return self.max_tilt > TIPPED_TILT or self.max_translation > MOVED_DISTANCE
 
     def to_json(self) -> dict:
         """The figures of the motion so far (the fields of :data:`OBJECT_MOTION_FIELDS`)."""
-        self.settle()
         data, body = self.scene.data, self.scene.object_body
         rotation = data.xmat[body].reshape(3, 3)
         relative = self.rotation0.T @ rotation

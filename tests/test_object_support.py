@@ -138,31 +138,36 @@ def _place(scene, shift_x: float, tilt_deg: float) -> None:
     mujoco.mj_kinematics(model, data)
 
 
-def test_observed_poses_give_the_exact_figures_and_the_same_tipped_stop():
-    """:meth:`ObjectMotion.observe` (the trial's per-tick call) leaves the exact figures of a
-    pose well inside both limits for later: the tipped stop fires on the same pose as with every
-    figure taken at once (:meth:`ObjectMotion.moved`), its reason names the largest tilt of a
-    pose left for later, and the record's figures are the same bit for bit. A pose nearer a
-    limit than the bound's margin is decided on its exact figures: 2 cm + 0.1 µm is over."""
+def test_observed_poses_give_the_largest_tilt_and_translation_and_the_tipped_stop():
+    """:meth:`ObjectMotion.observe` (the trial's per-tick call, plain floats) keeps the largest
+    tilt and translation over the poses, against numpy's arccos and norm of each pose; the
+    tipped stop fires on the first pose over a limit and names the largest tilt of an earlier
+    pose; at the translation limit, 0.1 µm decides."""
     scene = build_scene(SceneConfig(object="towel_roll"))
     scene.reset()
     scene.hold_object(False)
-    observed, exact = ObjectMotion(scene), ObjectMotion(scene)
+    motion = ObjectMotion(scene)
+    body = scene.object_body
+    start, axis0 = scene.data.xpos[body].copy(), scene.data.xmat[body].reshape(3, 3)[:, 2].copy()
     # A 12° tilt in place, back to 5° pushed 15 mm (all inside: not tipped), then 25 mm.
     poses = [(0.0, 12.0), (0.015, 5.0), (0.025, 5.0)]
-    stops = []
+    stops, tilts, shifts = [], [], []
     for shift, tilt in poses:
         _place(scene, shift, tilt)
-        observed.observe()
-        exact.moved()
-        stops.append((check_tipped(observed), check_tipped(exact)))
-    assert [a is None for a, _ in stops] == [b is None for _, b in stops] == [True, True, False]
-    stop, reference = stops[-1]
-    assert stop == reference and stop.outcome == Outcome.TIPPED
-    assert stop.reason == "object tilted 12°, moved 25 mm"
-    assert observed.to_json() == exact.to_json()
-    assert math.degrees(observed.max_tilt) == pytest.approx(12.0, abs=1e-9)
-    # At the translation limit, closer than the margin: the exact figure decides.
+        motion.observe()
+        axis = scene.data.xmat[body].reshape(3, 3)[:, 2]
+        tilts.append(float(np.arccos(np.clip(axis @ axis0, -1.0, 1.0))))
+        shifts.append(float(np.linalg.norm(scene.data.xpos[body] - start)))
+        stops.append(check_tipped(motion))
+        assert motion.max_tilt == pytest.approx(max(tilts), abs=1e-12)
+        assert motion.max_translation == pytest.approx(max(shifts), abs=1e-12)
+    assert [stop is None for stop in stops] == [True, True, False]
+    assert stops[-1].outcome == Outcome.TIPPED
+    assert stops[-1].reason == "object tilted 12°, moved 25 mm"
+    assert math.degrees(motion.max_tilt) == pytest.approx(12.0, abs=1e-9)
+    figures = motion.to_json()
+    assert figures["tipped"] and figures["max_translation_m"] == pytest.approx(0.025, abs=1e-9)
+    # At the translation limit: 0.1 µm inside is not over, 0.1 µm beyond is.
     for beyond, tipped in ((-1e-7, False), (1e-7, True)):
         scene.reset()
         scene.hold_object(False)

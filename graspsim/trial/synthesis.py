@@ -273,7 +273,7 @@ def _finish_record(
 ) -> None:
     """After the last tick: every tick's true contacts (into its trace entry), their grouping's
     residuals (the history's ``eps_f_true``, ``eps_m_true``), the fingertips' net force on the
-    object and the object's motion (its poses' exact figures, :meth:`ObjectMotion.settle`)."""
+    object and the object's motion (:meth:`ObjectMotion.to_json`)."""
     cfg = robot.config
     fingers = len(robot.scene.robot.tip_geoms)
     history = result.history
