@@ -268,10 +268,11 @@ def _end_of(defaults: Mapping[str, float | bool]):
     return end
 
 
-def _phase_of(inner: LawSpec):
+def _phase_of(inner: LawSpec, end):
+    """The spec's ``phase``: :data:`HOLDING` where its ``end`` holds, else the law's own."""
+
     def phase(contacts: Contacts, params: Mapping[str, float | bool]) -> str | None:
-        mu = float(params.get("pad_friction", PAD_FRICTION))
-        if admits_equilibrium(contacts, mu):
+        if end(contacts, params):
             return HOLDING
         return inner.phase(contacts, params)
 
@@ -317,6 +318,7 @@ def friction_law(
     )
     law.__signature__ = signature.replace(parameters=[*params[:at], extra, *params[at:]])
     label = name or f"friction_end_{spec.name}"
+    end = _end_of({**defaults, "pad_friction": pad_friction})
     law.__name__ = law.__qualname__ = label
     law.__doc__ = f"{spec.name} ({spec.equation}) with the friction-aware end (beyond the paper)."
     return LawSpec(
@@ -325,15 +327,16 @@ def friction_law(
         law,
         needs_curvature=spec.needs_curvature,
         closed_loop_params=MappingProxyType(dict(spec.closed_loop_params)),
-        phase=_phase_of(spec),
-        end=_end_of({**defaults, "pad_friction": pad_friction}),
+        phase=_phase_of(spec, end),
+        end=end,
     )
 
 
+_END = _end_of({"pad_friction": PAD_FRICTION, "escape": True, "parallel_tol": PARALLEL_TOL})
 SPEC = LawSpec(
     "friction_end",
     "beyond the paper",
     friction_end_law,
-    phase=_phase_of(APPROX_NULL_SPACE),
-    end=_end_of({"pad_friction": PAD_FRICTION, "escape": True, "parallel_tol": PARALLEL_TOL}),
+    phase=_phase_of(APPROX_NULL_SPACE, _END),
+    end=_END,
 )

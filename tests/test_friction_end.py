@@ -187,6 +187,14 @@ def test_the_law_stops_below_the_threshold_and_is_eq25_above():
     assert np.array_equal(friction_end_law(ring, pad_friction=0.15), approx_null_space_law(ring))
 
 
+def _tilted_pair(mu: float) -> Contacts:
+    """Two contacts on the cylinder's side, opposite, whose chord needs friction ``mu``
+    (heights 2 R μ apart: see the tilted pair above)."""
+    dz = 2 * CYLINDER.top_radius * mu
+    pair = np.array([CYLINDER.side_point(-dz / 2, 0.3), CYLINDER.side_point(dz / 2, 0.3 + np.pi)])
+    return CYLINDER.contacts(pair)
+
+
 def test_friction_law_wraps_any_spec():
     """friction_law(spec): the law's parameters plus pad_friction, its velocities or zero."""
     spec = friction_law(FORCE, pad_friction=0.2)
@@ -198,6 +206,9 @@ def test_friction_law_wraps_any_spec():
     assert np.array_equal(spec.law(held, pad_friction=0.1), FORCE.law(held))
     assert spec.mode(held, {}) == HOLDING
     assert spec.ended(held, {}) and not spec.ended(held, {"pad_friction": 0.1})
+    # Its own threshold (0.2) is its phase's and end's default: a pair needing 0.25 slides on.
+    assert spec.mode(_tilted_pair(0.25), {}) != HOLDING
+    assert not spec.ended(_tilted_pair(0.25), {})
     with pytest.raises(ValueError, match="pad_friction"):
         friction_law(spec)
 
