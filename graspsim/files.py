@@ -91,21 +91,9 @@ def write_with(path: Path | str, write: Callable[[Path], T]) -> T:
 def write_atomically(path: Path | str, data: bytes | str) -> Path:
     """Write ``data`` (text as UTF-8) to ``path`` whole or not at all (see :func:`write_with`);
     returns ``path``. Raises OSError naming ``path`` (the temporary file removed)."""
-    path = Path(path)
-    if isinstance(data, str):
-        data = data.encode()
-    temporary = None
-    try:
-        temporary, descriptor = _create_temporary(path)
-        with open(descriptor, "wb") as file:
-            file.write(data)
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    except BaseException as error:
-        _failed(error, temporary, path)
-        raise
-    return path
+    payload = data.encode() if isinstance(data, str) else data
+    write_with(path, lambda temporary: temporary.write_bytes(payload))
+    return Path(path)
 
 
 def write_json(path: Path | str, value: object) -> Path:
