@@ -29,8 +29,9 @@ inverting the scaled rotation,
     s⊥ = (τ_n τ⊥ + R f × τ) / (τ_n² + R²F²).
 
 With ``τ_n = 0`` this is the classic line-of-action construction (the line of ``f`` intersected
-with the sphere, on the side the force pushes into). No iteration is needed: the per-tick cost
-is a few dozen vectorised numpy operations for the three fingers together.
+with the sphere, on the side the force pushes into). No iteration is needed: a few dozen float
+operations per finger, compiled (:mod:`graspsim.compiled`; the numpy form of the same solution
+is the tests' reference, ``tests/test_compiled_kernels.py``).
 
 The object's OUTWARD normal at the contact is ``−s`` (docs/design.md convention), the pressing
 force is ``N = −f·s = −a F ≥ 0``.
@@ -38,13 +39,15 @@ force is ``N = −f·s = −a F ≥ 0``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from graspsim.compiled import kernel
 from graspsim.load_cell_noise import LoadCellNoise
-from graspsim.load_cells import FingertipLoadCells, raw_readings, site_rotations
+from graspsim.load_cells import FingertipLoadCells, raw_readings
 from graspsim.robot_index import RobotIndex
 
 #: Default force magnitude (N) above which a fingertip counts as in contact.
@@ -54,11 +57,6 @@ DEFAULT_CONTACT_THRESHOLD = 0.1
 _FORCE_EPS = 1e-15
 _MOMENT2_EPS = 1e-30
 _A_EPS = 1e-9
-#: ``vec(f ⊗ τ) @ _LEVI_CIVITA = f × τ`` (row-major vec of the outer product).
-_LEVI_CIVITA = np.zeros((9, 3))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[3 * _i + _j, _k] = 1.0
-    _LEVI_CIVITA[3 * _j + _i, _k] = -1.0
 
 
 @dataclass
@@ -104,54 +102,100 @@ def sense_contacts(
         threshold: force magnitude (N) above which a finger counts as in contact.
 
     Returns:
-        The sensed contacts; see :class:`SensedContacts` and the module docstring for the solution.
+        The sensed contacts; see :class:`SensedContacts` and the module docstring for the solution
+        (computed by the compiled :func:`_sense`; its numpy reference is in the tests).
     """
-    wrench = np.asarray(wrench_site, dtype=float).reshape(-1, 2, 3)
-    r = float(radius)
-    # The solution is frame-invariant: work in the world frame from the start. One product
-    # rotates force and moment together: rows of ``ft`` are (f, τ) of each finger, world frame.
-    ft = np.matmul(wrench, np.asarray(site_rot).transpose(0, 2, 1))
-    f = ft[:, 0]
-    gram = np.matmul(ft, ft.transpose(0, 2, 1))  # [[f·f, f·τ], [τ·f, τ·τ]]
-    f2, tf, t2 = gram[:, 0, 0], gram[:, 0, 1], gram[:, 1, 1]
-    force = np.sqrt(f2)
-    active = force > threshold
-    inv_force = 1.0 / (force + _FORCE_EPS)
-    tf_u = tf * inv_force  # τ·u
-    big_a = r * r * f2 + _MOMENT2_EPS  # R²F² (kept > 0)
-    big_b = t2 - big_a  # |τ|² − R²F²
-    # Positive root of A x² + B x − C = 0 with C = (τ·u)², so √(B² + 4AC) = hypot(B, 2R τ·f).
-    # B = τ_n² − R²N² < 0 wherever the torsion is below R times the pressing force (torsional
-    # friction is far smaller), so this form has no cancellation where contacts live; it loses
-    # digits only for B > 0 and x tiny, a force nearly tangent to the pad.
-    x = (np.hypot(big_b, (2.0 * r) * tf) - big_b) / (2.0 * big_a)
-    a = -np.sqrt(x)  # s·u < 0: the object pushes the pad (x ≤ 1 up to round-off)
-    tau_n = tf_u / (a - _A_EPS)
-    den = 1.0 / (tau_n * tau_n + big_a)
-    # s = a u + g (τ − (τ·u) u) + h f × τ, with g = τ_n / (τ_n² + R²F²), h = R / (τ_n² + R²F²):
-    # one product of the coefficients with the rows (f, τ, vec(f ⊗ τ)) and the Levi-Civita map.
-    g = tau_n * den
-    coef = np.array([(a - g * tf_u) * inv_force, g, r * den]).T[:, None, :]
-    cross = (f[:, :, None] * ft[:, 1, None, :]).reshape(-1, 1, 9) @ _LEVI_CIVITA
-    s = np.matmul(coef, np.concatenate([ft, cross], axis=1))[:, 0]
-    normal_force = -a * force
-    if np.count_nonzero(active) < len(active):
-        # Inactive: a frictionless contact along the force, or the pad tip without any force.
-        fallback = -f * inv_force[:, None]
-        no_force = f2 == 0.0
-        if np.count_nonzero(no_force):
-            fallback[no_force] = np.asarray(site_rot)[no_force, :, 2]
-        s = np.where(active[:, None], s, fallback)
-        tau_n = np.where(active, tau_n, 0.0)
-        normal_force = np.where(active, normal_force, force)
+    k = len(site_pos)
+    wrench = np.ascontiguousarray(wrench_site, dtype=float).reshape(k, 6)
     return SensedContacts(
-        positions=site_pos + r * s,
-        normals=-s,
-        normal_force=normal_force,
-        force_world=f,
-        torsion=tau_n,
-        active=active,
+        *_sense(
+            wrench,
+            np.ascontiguousarray(site_pos, dtype=float),
+            np.ascontiguousarray(site_rot, dtype=float).reshape(k, 9),
+            np.arange(k),
+            float(radius),
+            float(threshold),
+        )
     )
+
+
+@kernel
+def _sense(
+    wrench: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    sites: np.ndarray,
+    r: float,
+    threshold: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The module docstring's solution, finger by finger in floats: ``wrench`` ``(k, 6)`` in the
+    site frames, the sites' world positions and row-major rotations ``site_xpos[sites[i]]``,
+    ``site_xmat[sites[i]]`` (MuJoCo's arrays as they are); returns :class:`SensedContacts`'
+    fields in order."""
+    k = len(sites)
+    positions = np.empty((k, 3))
+    normals = np.empty((k, 3))
+    normal_force = np.empty(k)
+    force_world = np.empty((k, 3))
+    torsion = np.empty(k)
+    active = np.empty(k, dtype=np.bool_)
+    for i in range(k):
+        rot = site_xmat[sites[i]]
+        w = wrench[i]
+        # The solution is frame-invariant: world frame from the start, f and τ rotated.
+        f0 = rot[0] * w[0] + rot[1] * w[1] + rot[2] * w[2]
+        f1 = rot[3] * w[0] + rot[4] * w[1] + rot[5] * w[2]
+        f2 = rot[6] * w[0] + rot[7] * w[1] + rot[8] * w[2]
+        t0 = rot[0] * w[3] + rot[1] * w[4] + rot[2] * w[5]
+        t1 = rot[3] * w[3] + rot[4] * w[4] + rot[5] * w[5]
+        t2 = rot[6] * w[3] + rot[7] * w[4] + rot[8] * w[5]
+        ff = f0 * f0 + f1 * f1 + f2 * f2
+        tf = f0 * t0 + f1 * t1 + f2 * t2
+        tt = t0 * t0 + t1 * t1 + t2 * t2
+        force = math.sqrt(ff)
+        touching = force > threshold
+        inv_force = 1.0 / (force + _FORCE_EPS)
+        tf_u = tf * inv_force  # τ·u
+        big_a = r * r * ff + _MOMENT2_EPS  # R²F² (kept > 0)
+        big_b = tt - big_a  # |τ|² − R²F²
+        # Positive root of A x² + B x − C = 0 with C = (τ·u)², so √(B² + 4AC) = hypot(B, 2R τ·f).
+        # B = τ_n² − R²N² < 0 wherever the torsion is below R times the pressing force
+        # (torsional friction is far smaller), so this form has no cancellation where contacts
+        # live; it loses digits only for B > 0 and x tiny, a force nearly tangent to the pad.
+        x = (math.hypot(big_b, (2.0 * r) * tf) - big_b) / (2.0 * big_a)
+        a = -math.sqrt(x)  # s·u < 0: the object pushes the pad (x ≤ 1 up to round-off)
+        tau_n = tf_u / (a - _A_EPS)
+        den = 1.0 / (tau_n * tau_n + big_a)
+        # s = a u + g (τ − (τ·u) u) + h f × τ, g = τ_n / (τ_n² + R²F²), h = R / (τ_n² + R²F²).
+        g = tau_n * den
+        c = (a - g * tf_u) * inv_force
+        h = r * den
+        s0 = c * f0 + g * t0 + h * (f1 * t2 - f2 * t1)
+        s1 = c * f1 + g * t1 + h * (f2 * t0 - f0 * t2)
+        s2 = c * f2 + g * t2 + h * (f0 * t1 - f1 * t0)
+        pressing = -a * force
+        if not touching:
+            # Inactive: a frictionless contact along the force, or the pad tip without any force.
+            if ff == 0.0:
+                s0, s1, s2 = rot[2], rot[5], rot[8]
+            else:
+                s0, s1, s2 = -f0 * inv_force, -f1 * inv_force, -f2 * inv_force
+            tau_n = 0.0
+            pressing = force
+        centre = site_xpos[sites[i]]
+        positions[i, 0] = centre[0] + r * s0
+        positions[i, 1] = centre[1] + r * s1
+        positions[i, 2] = centre[2] + r * s2
+        normals[i, 0] = -s0
+        normals[i, 1] = -s1
+        normals[i, 2] = -s2
+        normal_force[i] = pressing
+        force_world[i, 0] = f0
+        force_world[i, 1] = f1
+        force_world[i, 2] = f2
+        torsion[i] = tau_n
+        active[i] = touching
+    return positions, normals, normal_force, force_world, torsion, active
 
 
 class ContactSensor:
@@ -220,10 +264,13 @@ class ContactSensor:
         return self._sense(data, self.contact_wrench(data))
 
     def _sense(self, data: mujoco.MjData, wrench: np.ndarray) -> SensedContacts:
-        return sense_contacts(
-            wrench,
-            data.site_xpos[self.robot.tip_sites],
-            site_rotations(data, self.robot),
-            self.radius,
-            self.threshold,
+        return SensedContacts(
+            *_sense(
+                wrench,
+                data.site_xpos,
+                data.site_xmat,
+                self.robot.tip_sites,
+                self.radius,
+                self.threshold,
+            )
         )

@@ -17,15 +17,48 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from graspsim.compiled import kernel
 from graspsim.robot_index import FINGERS, RobotIndex
 
 
 def raw_readings(data: mujoco.MjData, robot: RobotIndex) -> np.ndarray:
     """``(3, 6)`` raw [force, torque] of every fingertip cell in its site frame (FINGERS order)."""
-    sensordata = data.sensordata
-    return np.concatenate(
-        [sensordata[robot.tip_force_adr], sensordata[robot.tip_torque_adr]], axis=1
-    )
+    return _gather(data.sensordata, robot.tip_force_adr, robot.tip_torque_adr)
+
+
+@kernel
+def _gather(sensordata: np.ndarray, force_adr: np.ndarray, torque_adr: np.ndarray) -> np.ndarray:
+    """``[sensordata[force_adr], sensordata[torque_adr]]`` side by side, ``(k, 6)``."""
+    k = force_adr.shape[0]
+    raw = np.empty((k, 6))
+    for i in range(k):
+        for j in range(3):
+            raw[i, j] = sensordata[force_adr[i, j]]
+            raw[i, 3 + j] = sensordata[torque_adr[i, j]]
+    return raw
+
+
+@kernel
+def _compensate(
+    bias: np.ndarray,
+    raw: np.ndarray,
+    weight_world: np.ndarray,
+    site_xmat: np.ndarray,
+    sites: np.ndarray,
+) -> np.ndarray:
+    """``bias − raw − weight`` of each cell, the weight ``Rᵀ g m`` in the site frame (no moment
+    about the site): :meth:`FingertipLoadCells.contact_wrench` from MuJoCo's row-major
+    ``site_xmat`` as it is."""
+    k = sites.shape[0]
+    wrench = np.empty((k, 6))
+    for i in range(k):
+        rot = site_xmat[sites[i]]
+        g0, g1, g2 = weight_world[i, 0], weight_world[i, 1], weight_world[i, 2]
+        for j in range(3):
+            weight = rot[j] * g0 + rot[3 + j] * g1 + rot[6 + j] * g2
+            wrench[i, j] = (bias[i, j] - raw[i, j]) - weight
+            wrench[i, 3 + j] = bias[i, 3 + j] - raw[i, 3 + j]
+    return wrench
 
 
 def site_rotations(data: mujoco.MjData, robot: RobotIndex) -> np.ndarray:
@@ -74,9 +107,14 @@ class FingertipLoadCells:
 
         ``raw`` lets a noise model hand in corrupted readings; by default the sensors are read.
         """
-        rotations = site_rotations(data, self.robot)
         raw = raw_readings(data, self.robot) if raw is None else raw
-        return self.bias - raw - self.weight_site(rotations)
+        return _compensate(
+            self.bias,
+            np.ascontiguousarray(raw, dtype=float),
+            self._weight_world,
+            data.site_xmat,
+            self.robot.tip_sites,
+        )
 
     def contact_wrench_world(self, data: mujoco.MjData) -> np.ndarray:
         """:meth:`contact_wrench` rotated into the world frame (moments still about each site)."""

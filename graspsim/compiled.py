@@ -1,0 +1,75 @@
+"""The per-tick path's compiled kernels: numba's ``njit``, its cache outside the package.
+
+A control tick makes a few hundred numpy calls on 3-vectors and small matrices, each costing
+microseconds of dispatch for nanoseconds of arithmetic (docs/results.md, "Where a trial's time
+goes"). The kernels of sensing, the contact memory and the task rows are therefore written as
+loops over floats and compiled with numba (:func:`kernel`); each has a readable numpy reference
+in the tests, checked against both the compiled function and its Python source
+(``kernel.py_func``) on random inputs.
+
+The compiled code is cached on disk so that only the first run on a machine compiles (about
+:data:`FIRST_COMPILE_S` seconds for all the kernels; a later process loads them in a fraction
+of a second). The cache lives in ``$NUMBA_CACHE_DIR`` if the user set it, else in graspsim's
+own cache (``$GRASPSIM_CACHE``, else ``$XDG_CACHE_HOME/graspsim``, else ``~/.cache/graspsim``)
+under ``numba/``: never beside the sources, so an installed wheel writes nothing into
+site-packages. Where that directory cannot be written the kernels compile in memory each run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import TypeVar
+
+from numba import njit
+from numba.core import config
+
+from graspsim.user_objects import cache_dir
+
+#: Seconds the first run on a machine spends compiling every kernel (measured 2026-12-22 on the
+#: shared 2-core machine of docs/results.md; a process with a warm cache loads them in ~0.1 s
+#: after numba's own import of ~0.8 s).
+FIRST_COMPILE_S = 4.8
+
+F = TypeVar("F", bound=Callable)
+
+
+def kernel_cache_dir() -> Path:
+    """Where the compiled kernels are cached: ``$NUMBA_CACHE_DIR`` (numba's own setting) if
+    set, else :func:`graspsim.user_objects.cache_dir` / ``numba``."""
+    if config.CACHE_DIR:
+        return Path(config.CACHE_DIR)
+    return cache_dir() / "numba"
+
+
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return False
+    return path.is_dir() and _probe(path)
+
+
+def _probe(path: Path) -> bool:
+    import tempfile
+
+    try:
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    return True
+
+
+def kernel(function: F) -> F:
+    """``numba.njit`` of ``function`` (no fastmath: IEEE arithmetic in the order written),
+    cached in :func:`kernel_cache_dir`. numba's cache directory setting is changed only while
+    this function's cache is located, so other numba code of the process keeps its own."""
+    directory = kernel_cache_dir()
+    if not _writable(directory):
+        return njit(function)
+    saved = config.CACHE_DIR
+    config.CACHE_DIR = str(directory)
+    try:
+        return njit(cache=True)(function)
+    finally:
+        config.CACHE_DIR = saved

@@ -1,0 +1,154 @@
+"""The compiled kernels of the per-tick path against readable numpy references (hypothesis).
+
+Each kernel of :mod:`graspsim.compiled` is a loop over floats; the maths it computes is stated
+here once more in numpy, as the code was before it was compiled, and both the compiled function
+and its Python source (``kernel.py_func``, the same loops run by the interpreter) are checked
+against that reference on random inputs. The profile is derandomized so that CI sees the same
+examples every run.
+
+Tolerances: the kernels sum in the order written, numpy (BLAS, einsum) in its own, so results
+agree to rounding (measured <= 2e-15 relative on these inputs, up to ~1e-12 for the sensing of a
+force nearly tangent to the pad, the cancellation its docstring describes); 1e-9 sits far above
+that and far below any real error (a dropped term or a swapped index changes results by O(1)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from graspsim.contact_sensing import _A_EPS, _FORCE_EPS, _MOMENT2_EPS, _sense
+from graspsim.load_cells import _compensate, _gather
+
+PROPERTY = settings(max_examples=60, deadline=None, derandomize=True, database=None)
+TOL = 1e-9
+
+seeds = st.integers(0, 2**32 - 1)
+compiled_and_python = pytest.mark.parametrize("python", [False, True], ids=["compiled", "python"])
+
+
+def run(function, python: bool, *args):
+    return (function.py_func if python else function)(*args)
+
+
+def random_rotations(rng: np.random.Generator, k: int) -> np.ndarray:
+    q = np.linalg.qr(rng.normal(size=(k, 3, 3)))[0]
+    return q * np.sign(np.linalg.det(q))[:, None, None]
+
+
+# -- sensing ---------------------------------------------------------------------------------
+
+
+def sense_reference(wrench_site, site_pos, site_rot, r, threshold):
+    """The intrinsic sensing of graspsim.contact_sensing's docstring, vectorised numpy (the code
+    before it was compiled): positions, normals, normal force, world force, torsion, active."""
+    wrench = np.asarray(wrench_site, dtype=float).reshape(-1, 2, 3)
+    ft = np.matmul(wrench, site_rot.transpose(0, 2, 1))  # rows (f, τ), world frame
+    f, tau = ft[:, 0], ft[:, 1]
+    f2, tf, t2 = np.sum(f * f, axis=1), np.sum(f * tau, axis=1), np.sum(tau * tau, axis=1)
+    force = np.sqrt(f2)
+    active = force > threshold
+    inv_force = 1.0 / (force + _FORCE_EPS)
+    tf_u = tf * inv_force
+    big_a = r * r * f2 + _MOMENT2_EPS
+    big_b = t2 - big_a
+    x = (np.hypot(big_b, 2.0 * r * tf) - big_b) / (2.0 * big_a)
+    a = -np.sqrt(x)
+    tau_n = tf_u / (a - _A_EPS)
+    den = 1.0 / (tau_n * tau_n + big_a)
+    g = tau_n * den
+    s = ((a - g * tf_u) * inv_force)[:, None] * f + g[:, None] * tau
+    s += (r * den)[:, None] * np.cross(f, tau)
+    fallback = -f * inv_force[:, None]
+    no_force = f2 == 0.0
+    fallback[no_force] = site_rot[no_force, :, 2]
+    s = np.where(active[:, None], s, fallback)
+    tau_n = np.where(active, tau_n, 0.0)
+    normal_force = np.where(active, -a * force, force)
+    return site_pos + r * s, -s, normal_force, f, tau_n, active
+
+
+@st.composite
+def cell_wrenches(draw):
+    """Three fingers' site-frame wrenches of every kind the cells see: soft contacts (a force in
+    a cone about the pad normal, a small torsion), arbitrary wrenches, below-threshold and zero
+    forces; with random site rotations and positions."""
+    rng = np.random.default_rng(draw(seeds))
+    r = draw(st.floats(0.005, 0.02))
+    k = 3
+    s = rng.normal(size=(k, 3))
+    s /= np.linalg.norm(s, axis=1, keepdims=True)
+    tangent = np.cross(s, rng.normal(size=(k, 3)))
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    angle = rng.uniform(0.0, np.radians(60.0), size=(k, 1))
+    magnitude = rng.uniform(0.01, 20.0, size=(k, 1))
+    force = magnitude * (-np.cos(angle) * s + np.sin(angle) * tangent)
+    torsion = rng.uniform(-0.005, 0.005, size=(k, 1)) * magnitude
+    moment = r * np.cross(s, force) + torsion * s
+    kinds = draw(st.lists(st.sampled_from(["soft", "any", "zero"]), min_size=k, max_size=k))
+    for i, kind in enumerate(kinds):
+        if kind == "any":
+            force[i] = rng.normal(size=3)
+            moment[i] = rng.normal(size=3) * r
+        elif kind == "zero":
+            force[i] = 0.0
+            moment[i] = 0.0
+    rotations = random_rotations(rng, k)
+    wrench_site = np.concatenate(
+        [np.einsum("kji,kj->ki", rotations, force), np.einsum("kji,kj->ki", rotations, moment)],
+        axis=1,
+    )
+    return wrench_site, rng.normal(size=(k, 3)), rotations, r
+
+
+@compiled_and_python
+@PROPERTY
+@given(case=cell_wrenches())
+def test_sensing_kernel_matches_numpy_reference(python, case):
+    wrench, centres, rotations, r = case
+    # The kernel reads MuJoCo's arrays as they are: every site of the model, row-major 3 × 3.
+    sites = np.array([4, 1, 2])
+    site_xpos = np.zeros((6, 3))
+    site_xmat = np.zeros((6, 9))
+    site_xpos[sites] = centres
+    site_xmat[sites] = rotations.reshape(3, 9)
+    got = run(_sense, python, wrench, site_xpos, site_xmat, sites, r, 0.1)
+    want = sense_reference(wrench, centres, rotations, r, 0.1)
+    np.testing.assert_array_equal(got[5], want[5])
+    for value, reference in zip(got[:5], want[:5], strict=True):
+        np.testing.assert_allclose(value, reference, rtol=TOL, atol=TOL * 20.0)
+
+
+# -- load cells ------------------------------------------------------------------------------
+
+
+@compiled_and_python
+@PROPERTY
+@given(seed=seeds)
+def test_load_cell_kernels_match_numpy_reference(python, seed):
+    """The raw readings' gather and the tare and weight compensation:
+    ``bias − raw − [Rᵀ w, 0]`` (graspsim.load_cells' docstring)."""
+    rng = np.random.default_rng(seed)
+    sensordata = rng.normal(size=40)
+    force_adr = rng.permutation(40)[:9].reshape(3, 3)
+    torque_adr = rng.permutation(40)[:9].reshape(3, 3)
+    raw = run(_gather, python, sensordata, force_adr, torque_adr)
+    np.testing.assert_array_equal(
+        raw, np.concatenate([sensordata[force_adr], sensordata[torque_adr]], axis=1)
+    )
+    sites = np.array([3, 0, 5])
+    rotations = random_rotations(rng, 3)
+    site_xmat = rng.normal(size=(7, 9))
+    site_xmat[sites] = rotations.reshape(3, 9)
+    bias, weight = rng.normal(size=(3, 6)), rng.normal(size=(3, 3))
+    weight_site = np.concatenate(
+        [np.einsum("kji,kj->ki", rotations, weight), np.zeros((3, 3))], axis=1
+    )
+    np.testing.assert_allclose(
+        run(_compensate, python, bias, raw, weight, site_xmat, sites),
+        bias - raw - weight_site,
+        rtol=TOL,
+        atol=TOL,
+    )
