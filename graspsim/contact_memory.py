@@ -10,9 +10,12 @@ over a window of the last ``SHAPE_WINDOW`` samples: eq. 7's ``K`` from touch).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controllers.shape_estimate import bounded, fit_shape_operator, unit_curvature
+from graspsim.compiled import kernel
 from graspsim.contact_sensing import SensedContacts
 
 #: Curvature estimate: the motion (m, RMS over the memory) below which a direction counts as
@@ -56,19 +59,16 @@ class ContactMemory:
 
     def update(self, sensed: SensedContacts) -> None:
         active = sensed.active
-        moved = active & (self.age == 0)
-        if moved.any():
-            step = (sensed.positions - self.positions)[moved]
-            turn = (sensed.normals - self.normals)[moved]
-            self._step_moments[moved] = CURVATURE_FORGETTING * self._step_moments[moved] + (
-                step[:, :, None] * step[:, None, :]
-            )
-            self._turn_moments[moved] = CURVATURE_FORGETTING * self._turn_moments[moved] + (
-                turn[:, :, None] * step[:, None, :]
-            )
-        self.positions[active] = sensed.positions[active]
-        self.normals[active] = sensed.normals[active]
-        self.age = np.where(active, 0, self.age + 1)
+        self.age = _remember(
+            self.positions,
+            self.normals,
+            self.age,
+            self._step_moments,
+            self._turn_moments,
+            sensed.positions,
+            sensed.normals,
+            active,
+        )
         if not self._keeps_shapes:
             return
         # The windows: a finger no longer tracked starts a new one when it touches again.
@@ -103,12 +103,12 @@ class ContactMemory:
     def curvature_along(self, fingers: np.ndarray, directions: np.ndarray) -> np.ndarray:
         """Normal curvature κ = d̂ᵀ S d̂ ≥ 0 of the object along each direction (1/m); 0 where
         the recent steps do not span that direction."""
-        d = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-12)
-        spanned = np.einsum("ki,kij,kj->k", d, self._step_moments[fingers], d)
-        turned = np.einsum("ki,kij,kj->k", d, self._turn_moments[fingers], d)
-        # For a step along d, Δn·d = κ |Δr|: the ratio of the two moments along d.
-        kappa = np.where(spanned > CURVATURE_MIN_STEP**2, turned / np.maximum(spanned, 1e-18), 0)
-        return np.clip(kappa, 0.0, CURVATURE_MAX)
+        return _curvature_along(
+            self._step_moments,
+            self._turn_moments,
+            np.asarray(fingers, dtype=np.int64),
+            np.ascontiguousarray(directions, dtype=float),
+        )
 
     def shape_operators(self, unit: float) -> np.ndarray:
         """``(fingers, 3, 3)`` estimated world shape operators (dn = S dr) at the remembered
@@ -136,3 +136,70 @@ class ContactMemory:
             self._shapes[i] = fit
             operators[i] = bounded(fit, CURVATURE_MAX)
         return operators
+
+
+@kernel
+def _remember(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    age: np.ndarray,
+    step_moments: np.ndarray,
+    turn_moments: np.ndarray,
+    sensed_positions: np.ndarray,
+    sensed_normals: np.ndarray,
+    active: np.ndarray,
+) -> np.ndarray:
+    """:meth:`ContactMemory.update` without the shape windows, in place: a finger sensed now
+    and on the previous tick adds its step ``Δr`` and turn ``Δn`` to the forgetting moments
+    (``M ← λ M + Δr Δrᵀ``, ``T ← λ T + Δn Δrᵀ``); every sensed finger's point and normal are
+    remembered; returns the new ages (0 where sensed, one more elsewhere)."""
+    new_age = np.empty_like(age)
+    for i in range(len(age)):
+        if not active[i]:
+            new_age[i] = age[i] + 1
+            continue
+        if age[i] == 0:
+            for a in range(3):
+                step_a = sensed_positions[i, a] - positions[i, a]
+                turn_a = sensed_normals[i, a] - normals[i, a]
+                for b in range(3):
+                    step_b = sensed_positions[i, b] - positions[i, b]
+                    step_moments[i, a, b] = CURVATURE_FORGETTING * step_moments[i, a, b] + (
+                        step_a * step_b
+                    )
+                    turn_moments[i, a, b] = CURVATURE_FORGETTING * turn_moments[i, a, b] + (
+                        turn_a * step_b
+                    )
+        for a in range(3):
+            positions[i, a] = sensed_positions[i, a]
+            normals[i, a] = sensed_normals[i, a]
+        new_age[i] = 0
+    return new_age
+
+
+@kernel
+def _curvature_along(
+    step_moments: np.ndarray,
+    turn_moments: np.ndarray,
+    fingers: np.ndarray,
+    directions: np.ndarray,
+) -> np.ndarray:
+    """:meth:`ContactMemory.curvature_along`: for a step along ``d̂``, ``Δn·d̂ = κ |Δr|``, so
+    ``κ = d̂ᵀ T d̂ / d̂ᵀ M d̂`` where ``d̂ᵀ M d̂`` exceeds ``CURVATURE_MIN_STEP²``, else 0;
+    clipped to ``[0, CURVATURE_MAX]``."""
+    kappa = np.empty(len(fingers))
+    for k in range(len(fingers)):
+        i = fingers[k]
+        x, y, z = directions[k, 0], directions[k, 1], directions[k, 2]
+        length = max(math.sqrt(x * x + y * y + z * z), 1e-12)
+        d = (x / length, y / length, z / length)
+        spanned = 0.0
+        turned = 0.0
+        for a in range(3):
+            for b in range(3):
+                weight = d[a] * d[b]
+                spanned += weight * step_moments[i, a, b]
+                turned += weight * turn_moments[i, a, b]
+        value = turned / max(spanned, 1e-18) if spanned > CURVATURE_MIN_STEP**2 else 0.0
+        kappa[k] = min(max(value, 0.0), CURVATURE_MAX)
+    return kappa

@@ -19,6 +19,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from graspsim.contact_memory import (
+    CURVATURE_FORGETTING,
+    CURVATURE_MAX,
+    CURVATURE_MIN_STEP,
+    _curvature_along,
+    _remember,
+)
 from graspsim.contact_sensing import _A_EPS, _FORCE_EPS, _MOMENT2_EPS, _sense
 from graspsim.load_cells import _compensate, _gather
 
@@ -149,6 +156,67 @@ def test_load_cell_kernels_match_numpy_reference(python, seed):
     np.testing.assert_allclose(
         run(_compensate, python, bias, raw, weight, site_xmat, sites),
         bias - raw - weight_site,
+        rtol=TOL,
+        atol=TOL,
+    )
+
+
+# -- contact memory --------------------------------------------------------------------------
+
+
+def remember_reference(positions, normals, age, step_moments, turn_moments, sensed, active):
+    """ContactMemory.update's moments, points and ages in numpy (the code before it was
+    compiled); updates the arrays in place and returns the new ages."""
+    moved = active & (age == 0)
+    step = (sensed[0] - positions)[moved]
+    turn = (sensed[1] - normals)[moved]
+    step_moments[moved] = CURVATURE_FORGETTING * step_moments[moved] + (
+        step[:, :, None] * step[:, None, :]
+    )
+    turn_moments[moved] = CURVATURE_FORGETTING * turn_moments[moved] + (
+        turn[:, :, None] * step[:, None, :]
+    )
+    positions[active] = sensed[0][active]
+    normals[active] = sensed[1][active]
+    return np.where(active, 0, age + 1)
+
+
+def curvature_reference(step_moments, turn_moments, fingers, directions):
+    d = directions / np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-12)
+    spanned = np.einsum("ki,kij,kj->k", d, step_moments[fingers], d)
+    turned = np.einsum("ki,kij,kj->k", d, turn_moments[fingers], d)
+    kappa = np.where(spanned > CURVATURE_MIN_STEP**2, turned / np.maximum(spanned, 1e-18), 0)
+    return np.clip(kappa, 0.0, CURVATURE_MAX)
+
+
+@compiled_and_python
+@PROPERTY
+@given(seed=seeds, ticks=st.integers(1, 12))
+def test_contact_memory_kernels_match_numpy_reference(python, seed, ticks):
+    """A few ticks of sensed contacts that come and go (steps of 0.01-1 mm, normals turning
+    with a random curvature), then the curvature along random directions, including ones the
+    steps do not span and a zero direction."""
+    rng = np.random.default_rng(seed)
+    state = [np.zeros((3, 3)), np.zeros((3, 3)), np.full(3, 4), np.zeros((3, 3, 3))]
+    state.append(np.zeros((3, 3, 3)))
+    reference = [array.copy() for array in state]
+    point, normal = rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    shape = rng.normal(size=(3, 3, 3)) * 30.0
+    for _ in range(ticks):
+        step = rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-5, -3, size=(3, 1))
+        point = point + step
+        normal = normal + np.einsum("kij,kj->ki", shape, step)
+        active = rng.random(3) < 0.8
+        state[2] = run(_remember, python, *state, point, normal, active)
+        reference[2] = remember_reference(*reference, (point, normal), active)
+        for value, expected in zip(state, reference, strict=True):
+            np.testing.assert_allclose(value, expected, rtol=TOL, atol=1e-18)
+    fingers = rng.integers(0, 3, size=rng.integers(1, 4))
+    directions = rng.normal(size=(len(fingers), 3))
+    directions[0] *= rng.choice([0.0, 1.0, 1e-4])
+    np.testing.assert_allclose(
+        run(_curvature_along, python, state[3], state[4], fingers, directions),
+        curvature_reference(reference[3], reference[4], fingers, directions),
         rtol=TOL,
         atol=TOL,
     )
