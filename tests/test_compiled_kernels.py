@@ -28,6 +28,9 @@ from graspsim.contact_memory import (
 )
 from graspsim.contact_sensing import _A_EPS, _FORCE_EPS, _MOMENT2_EPS, _sense
 from graspsim.load_cells import _compensate, _gather
+from graspsim.qp.tasks.contact_tracking import _tracking_rows
+from graspsim.qp.tasks.normal_admittance import normal_rows
+from graspsim.qp.tasks.pad_rolling import PAD_FRONT, _rates
 
 PROPERTY = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 TOL = 1e-9
@@ -217,6 +220,66 @@ def test_contact_memory_kernels_match_numpy_reference(python, seed, ticks):
     np.testing.assert_allclose(
         run(_curvature_along, python, state[3], state[4], fingers, directions),
         curvature_reference(reference[3], reference[4], fingers, directions),
+        rtol=TOL,
+        atol=TOL,
+    )
+
+
+# -- task rows -------------------------------------------------------------------------------
+
+
+def tracking_reference(jacobians, normals, velocities, curvature, radius):
+    """ContactTrackingTask's rows P_i J_i and targets P_i (1 + R κ_i) v_i in numpy."""
+    linear = jacobians[:, :3]
+    along = np.einsum("mk,mkn->mn", normals, linear)
+    projected = linear - normals[:, :, None] * along[:, None, :]
+    scaled = (1.0 + radius * curvature)[:, None] * velocities
+    target = scaled - normals * np.sum(normals * scaled, axis=1, keepdims=True)
+    return projected.reshape(-1, jacobians.shape[2]), target.reshape(-1)
+
+
+def rates_reference(origins, rotations, points, gain, dead_band):
+    """PadRollingTask's rates in numpy: ω = k (θ − θ_0) (s* × s)/|s* × s| beyond the band."""
+    offset = points - origins
+    front = rotations @ PAD_FRONT
+    axis = np.cross(front, offset)
+    sine = np.linalg.norm(axis, axis=1)
+    stray = np.arctan2(sine, np.sum(front * offset, axis=1)) - dead_band
+    length = np.linalg.norm(offset, axis=1)
+    turning = (stray > 0) & (sine > 1e-9 * np.maximum(length, 1e-9))
+    scale = np.where(turning, gain * stray / np.where(turning, sine, 1.0), 0.0)
+    return scale[:, None] * axis
+
+
+@compiled_and_python
+@PROPERTY
+@given(seed=seeds, m=st.integers(0, 3))
+def test_task_row_kernels_match_numpy_reference(python, seed, m):
+    rng = np.random.default_rng(seed)
+    jacobians = rng.normal(size=(m, 6, 11))
+    normals = rng.normal(size=(m, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    velocities, curvature = rng.normal(size=(m, 3)) * 0.01, rng.uniform(0, 100, size=m)
+    rows, target = run(_tracking_rows, python, jacobians, normals, velocities, curvature, 0.012)
+    want_rows, want_target = tracking_reference(jacobians, normals, velocities, curvature, 0.012)
+    np.testing.assert_allclose(rows, want_rows, rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(target, want_target, rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(
+        run(normal_rows, python, jacobians, normals),
+        np.einsum("mk,mkn->mn", normals, jacobians[:, :3]),
+        rtol=TOL,
+        atol=TOL,
+    )
+    origins, rotations = rng.normal(size=(m, 3)), random_rotations(rng, m)
+    # Contacts anywhere on the pad, some at its front (inside the dead band) and one at its
+    # centre (no direction).
+    points = origins + 0.012 * rng.normal(size=(m, 3))
+    if m:
+        points[0] = origins[0] + 0.012 * rng.choice([0.0, 1.0]) * (rotations[0] @ PAD_FRONT)
+    gain, dead_band = rng.uniform(0.5, 5.0), rng.uniform(0.0, 0.5)
+    np.testing.assert_allclose(
+        run(_rates, python, origins, rotations, points, gain, dead_band),
+        rates_reference(origins, rotations, points, gain, dead_band),
         rtol=TOL,
         atol=TOL,
     )

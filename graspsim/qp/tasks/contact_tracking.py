@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspsim.compiled import kernel
 from graspsim.qp.configuration import Configuration
 from graspsim.qp.tasks.base import Residual, Task
 
@@ -42,12 +43,41 @@ class ContactTrackingTask(Task):
 
     def residual(self, configuration: Configuration) -> Residual:
         """Rows ``P_i J_i`` (three per contact, of rank two) and targets ``P_i (1 + R κ_i) v_i``,
-        with ``P_i J = J − n_i (n_iᵀ J)``."""
-        jacobians = configuration.linear_jacobians(self.frames)  # (m, 3, n)
-        normals = self.normals
-        along = np.einsum("mk,mkn->mn", normals, jacobians)
-        projected = jacobians - normals[:, :, None] * along[:, None, :]
-        velocities = (1.0 + self.pad_radius * self.curvature)[:, None] * self.velocities
-        target = velocities - normals * np.sum(normals * velocities, axis=1, keepdims=True)
-        n = configuration.n
-        return Residual(projected.reshape(-1, n), target.reshape(-1), self.weight)
+        with ``P_i J = J − n_i (n_iᵀ J)`` (compiled: :func:`_tracking_rows`)."""
+        rows, target = _tracking_rows(
+            configuration.frame_jacobians(self.frames),
+            np.ascontiguousarray(self.normals, dtype=float),
+            np.ascontiguousarray(self.velocities, dtype=float),
+            np.ascontiguousarray(self.curvature, dtype=float),
+            float(self.pad_radius),
+        )
+        return Residual(rows, target, self.weight)
+
+
+@kernel
+def _tracking_rows(
+    jacobians: np.ndarray,
+    normals: np.ndarray,
+    velocities: np.ndarray,
+    curvature: np.ndarray,
+    radius: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(3m, n)`` rows ``P_i J_i`` from the ``(m, 6, n)`` frame Jacobians' linear rows, and
+    the ``(3m,)`` targets ``P_i (1 + R κ_i) v_i``."""
+    m, n = jacobians.shape[0], jacobians.shape[2]
+    rows = np.empty((3 * m, n))
+    target = np.empty(3 * m)
+    for i in range(m):
+        n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
+        for col in range(n):
+            along = n0 * jacobians[i, 0, col] + n1 * jacobians[i, 1, col]
+            along += n2 * jacobians[i, 2, col]
+            for k in range(3):
+                rows[3 * i + k, col] = jacobians[i, k, col] - normals[i, k] * along
+        scale = 1.0 + radius * curvature[i]
+        v0, v1, v2 = scale * velocities[i, 0], scale * velocities[i, 1], scale * velocities[i, 2]
+        normal_speed = n0 * v0 + n1 * v1 + n2 * v2
+        target[3 * i] = v0 - n0 * normal_speed
+        target[3 * i + 1] = v1 - n1 * normal_speed
+        target[3 * i + 2] = v2 - n2 * normal_speed
+    return rows, target

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from graspsim.compiled import kernel
 from graspsim.qp.configuration import Configuration
 from graspsim.qp.tasks.base import Residual, Task
 
@@ -37,7 +38,22 @@ class NormalAdmittanceTask(Task):
         self.weight = weight
 
     def residual(self, configuration: Configuration) -> Residual:
-        """Rows ``n_iᵀ J_i``, targets ``v_n,i``."""
-        jacobians = configuration.linear_jacobians(self.frames)  # (m, 3, n)
-        rows = np.einsum("mk,mkn->mn", self.normals, jacobians)
+        """Rows ``n_iᵀ J_i``, targets ``v_n,i`` (the rows compiled: :func:`normal_rows`)."""
+        rows = normal_rows(
+            configuration.frame_jacobians(self.frames),
+            np.ascontiguousarray(self.normals, dtype=float),
+        )
         return Residual(rows, np.asarray(self.speeds, dtype=float), self.weight)
+
+
+@kernel
+def normal_rows(jacobians: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """``(m, n)`` rows ``n_iᵀ J_i`` from the ``(m, 6, n)`` frame Jacobians' linear rows."""
+    m, n = jacobians.shape[0], jacobians.shape[2]
+    rows = np.empty((m, n))
+    for i in range(m):
+        n0, n1, n2 = normals[i, 0], normals[i, 1], normals[i, 2]
+        for col in range(n):
+            along = n0 * jacobians[i, 0, col] + n1 * jacobians[i, 1, col]
+            rows[i, col] = along + n2 * jacobians[i, 2, col]
+    return rows

@@ -6,12 +6,14 @@ import math
 
 import numpy as np
 
+from graspsim.compiled import kernel
 from graspsim.qp.configuration import Configuration
 from graspsim.qp.tasks.base import Residual, Task
 
 #: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
 #: turned 30° towards the tip's end (+z), away from the distal link.
 PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
+PAD_FRONT_X, PAD_FRONT_Y, PAD_FRONT_Z = PAD_FRONT.tolist()
 
 
 class PadRollingTask(Task):
@@ -41,22 +43,17 @@ class PadRollingTask(Task):
         self.weight = weight
 
     def rates(self, configuration: Configuration) -> np.ndarray:
-        """``(m, 3)`` desired angular velocities of the tips (world)."""
-        rates = np.zeros((len(self.frames), 3))
-        for i, frame in enumerate(self.frames):
-            placement = configuration.placement(frame)
-            offset = self.contact_points[i] - placement.translation
-            front = placement.rotation @ PAD_FRONT
-            # Scalar arithmetic on 3-vectors: numpy's cross and norm cost more than the maths.
-            ox, oy, oz = offset
-            fx, fy, fz = front
-            ax, ay, az = fy * oz - fz * oy, fz * ox - fx * oz, fx * oy - fy * ox
-            length = math.sqrt(ox * ox + oy * oy + oz * oz)
-            sine = math.sqrt(ax * ax + ay * ay + az * az)  # |s* x offset|
-            stray = math.atan2(sine, fx * ox + fy * oy + fz * oz) - self.dead_band
-            if stray > 0 and sine > 1e-9 * max(length, 1e-9):
-                rates[i] = (self.gain * stray / sine) * np.array([ax, ay, az])
-        return rates
+        """``(m, 3)`` desired angular velocities of the tips (world; compiled:
+        :func:`_rates`)."""
+        placements = [configuration.placement(frame) for frame in self.frames]
+        m = len(placements)
+        return _rates(
+            np.array([placement.translation for placement in placements]).reshape(m, 3),
+            np.array([placement.rotation for placement in placements]).reshape(m, 3, 3),
+            np.ascontiguousarray(self.contact_points, dtype=float).reshape(m, 3),
+            float(self.gain),
+            float(self.dead_band),
+        )
 
     def residual(self, configuration: Configuration) -> Residual:
         """Rows ``J_ω,i`` (the tips' angular Jacobians), targets ``ω_i``."""
@@ -65,3 +62,35 @@ class PadRollingTask(Task):
         return Residual(
             jacobians.reshape(-1, n), self.rates(configuration).reshape(-1), self.weight
         )
+
+
+@kernel
+def _rates(
+    origins: np.ndarray,
+    rotations: np.ndarray,
+    points: np.ndarray,
+    gain: float,
+    dead_band: float,
+) -> np.ndarray:
+    """The rates of :class:`PadRollingTask` from the tips' world origins and rotations and the
+    contact points: ``ω_i = k (θ_i − θ_0) (s* × s)/|s* × s|`` where ``θ_i = ∠(s*, s) > θ_0``."""
+    m = origins.shape[0]
+    rates = np.zeros((m, 3))
+    for i in range(m):
+        ox = points[i, 0] - origins[i, 0]
+        oy = points[i, 1] - origins[i, 1]
+        oz = points[i, 2] - origins[i, 2]
+        rot = rotations[i]
+        fx = rot[0, 0] * PAD_FRONT_X + rot[0, 1] * PAD_FRONT_Y + rot[0, 2] * PAD_FRONT_Z
+        fy = rot[1, 0] * PAD_FRONT_X + rot[1, 1] * PAD_FRONT_Y + rot[1, 2] * PAD_FRONT_Z
+        fz = rot[2, 0] * PAD_FRONT_X + rot[2, 1] * PAD_FRONT_Y + rot[2, 2] * PAD_FRONT_Z
+        ax, ay, az = fy * oz - fz * oy, fz * ox - fx * oz, fx * oy - fy * ox
+        length = math.sqrt(ox * ox + oy * oy + oz * oz)
+        sine = math.sqrt(ax * ax + ay * ay + az * az)  # |s* x offset|
+        stray = math.atan2(sine, fx * ox + fy * oy + fz * oz) - dead_band
+        if stray > 0 and sine > 1e-9 * max(length, 1e-9):
+            scale = gain * stray / sine
+            rates[i, 0] = scale * ax
+            rates[i, 1] = scale * ay
+            rates[i, 2] = scale * az
+    return rates
