@@ -61,15 +61,16 @@ def _probe(path: Path) -> bool:
 
 
 def kernel(function: F) -> F:
-    """``numba.njit`` of ``function`` (no fastmath: IEEE arithmetic in the order written),
+    """``numba.njit`` of ``function`` (no fastmath: IEEE arithmetic in the order written; numpy's
+    error model: a division by zero gives inf or nan as in numpy, not Python's exception),
     cached in :func:`kernel_cache_dir`. numba's cache directory setting is changed only while
     this function's cache is located, so other numba code of the process keeps its own."""
     directory = kernel_cache_dir()
     if not _writable(directory):
-        return njit(function)
+        return njit(error_model="numpy")(function)
     saved = config.CACHE_DIR
     config.CACHE_DIR = str(directory)
     try:
-        return njit(cache=True)(function)
+        return njit(cache=True, error_model="numpy")(function)
     finally:
         config.CACHE_DIR = saved

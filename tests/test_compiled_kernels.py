@@ -19,6 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controllers import Contacts, virtual_contacts
 from graspsim.contact_memory import (
     CURVATURE_FORGETTING,
     CURVATURE_MAX,
@@ -27,6 +28,7 @@ from graspsim.contact_memory import (
     _remember,
 )
 from graspsim.contact_sensing import _A_EPS, _FORCE_EPS, _MOMENT2_EPS, _sense
+from graspsim.grasp_contacts import FINGER_GROUPS, _group, _layout
 from graspsim.load_cells import _compensate, _gather
 from graspsim.qp.tasks.contact_tracking import _tracking_rows
 from graspsim.qp.tasks.normal_admittance import normal_rows
@@ -283,3 +285,42 @@ def test_task_row_kernels_match_numpy_reference(python, seed, m):
         rtol=TOL,
         atol=TOL,
     )
+
+
+# -- grouping --------------------------------------------------------------------------------
+
+
+@compiled_and_python
+@PROPERTY
+@given(seed=seeds, contacts=st.sampled_from([2, 3]), scale=st.floats(0.01, 10.0))
+def test_grouping_kernel_equals_virtual_contacts(python, seed, contacts, scale):
+    """The compiled grouping against the controllers' numpy (the physical contacts' unit normals
+    and scaled positions, controllers.virtual_contacts' means): bit for bit, the groups having
+    one or two members (their means are sums of halves, exact in any order); a group whose
+    normals cancel gives the flag where virtual_contacts raises."""
+    rng = np.random.default_rng(seed)
+    positions = rng.normal(size=(3, 3))
+    normals = rng.normal(size=(3, 3)) * rng.uniform(0.5, 2.0)
+    active = rng.random(3) < 0.85
+    if rng.random() < 0.2:
+        normals[1] = -normals[0]  # F1 and F2 cancel (one virtual finger for two contacts)
+    members = [[i for i in group if active[i]] for group in FINGER_GROUPS[contacts]]
+    if any(not group for group in members):
+        return
+    fingers, groups, finger_array, bounds = _layout(tuple(map(tuple, members)))
+    unit, scaled, virtual_positions, virtual_normals, cancelled = run(
+        _group, python, positions, normals, finger_array, bounds, scale
+    )
+    selected = normals[fingers]
+    want_unit = selected / np.sqrt(np.sum(selected * selected, axis=1, keepdims=True))
+    np.testing.assert_array_equal(unit, want_unit)
+    np.testing.assert_array_equal(scaled, positions[fingers] / scale)
+    physical = Contacts._trusted(positions[fingers] / scale, want_unit)
+    try:
+        virtual = virtual_contacts(physical, groups)
+    except ValueError:
+        assert cancelled
+        return
+    assert not cancelled
+    np.testing.assert_array_equal(virtual_positions, virtual.positions)
+    np.testing.assert_array_equal(virtual_normals, virtual.normals)
