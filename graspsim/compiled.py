@@ -13,6 +13,9 @@ of a second). The cache lives in ``$NUMBA_CACHE_DIR`` if the user set it, else i
 own cache (``$GRASPSIM_CACHE``, else ``$XDG_CACHE_HOME/graspsim``, else ``~/.cache/graspsim``)
 under ``numba/``: never beside the sources, so an installed wheel writes nothing into
 site-packages. Where that directory cannot be written the kernels compile in memory each run.
+numba keys a cached kernel on its module file's time stamp and its own bytecode, so a kernel
+reads only constants of its own module (a constant imported from elsewhere would be frozen at its
+first compilation), and a change of :func:`kernel`'s options needs the cache cleared.
 """
 
 from __future__ import annotations

@@ -14,6 +14,8 @@ that and far below any real error (a dropped term or a swapped index changes res
 
 from __future__ import annotations
 
+from ctypes import c_int
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -30,6 +32,7 @@ from graspsim.contact_memory import (
 from graspsim.contact_sensing import _A_EPS, _FORCE_EPS, _MOMENT2_EPS, _sense
 from graspsim.grasp_contacts import FINGER_GROUPS, _group, _layout
 from graspsim.load_cells import _compensate, _gather
+from graspsim.qp.solver import INFINITY, ROW_TOLERANCE, _clip_to_box, _fill_bounds
 from graspsim.qp.tasks.contact_tracking import _tracking_rows
 from graspsim.qp.tasks.normal_admittance import normal_rows
 from graspsim.qp.tasks.pad_rolling import PAD_FRONT, _rates
@@ -324,3 +327,36 @@ def test_grouping_kernel_equals_virtual_contacts(python, seed, contacts, scale):
     assert not cancelled
     np.testing.assert_array_equal(virtual_positions, virtual.positions)
     np.testing.assert_array_equal(virtual_normals, virtual.normals)
+
+
+# -- the solver's bounds ---------------------------------------------------------------------
+
+
+@compiled_and_python
+@PROPERTY
+@given(seed=seeds, rows=st.integers(0, 4))
+def test_solver_bound_kernels_match_numpy_reference(python, seed, rows):
+    """DAQP's bound buffers and the clip of its solution against the numpy they replaced
+    (elementwise, so equal bit for bit): infinite, fixed and ordinary bounds, a NaN solution."""
+    rng = np.random.default_rng(seed)
+    n = 11
+    low = rng.choice([-np.inf, -1.0, 0.0], size=n) * rng.uniform(0.5, 2.0, size=n)
+    high = rng.choice([np.inf, 1.0], size=n) * rng.uniform(0.5, 2.0, size=n)
+    fixed_at = rng.random(n) < 0.2
+    low[fixed_at] = high[fixed_at] = 0.0
+    bound = rng.normal(size=rows)
+    upper, lower = np.full(n + rows, 7.0), np.full(n + rows, 7.0)
+    sense = np.full(n + rows, 3, dtype=c_int)
+    fixed = run(_fill_bounds, python, low, high, bound, upper, lower, sense)
+    np.testing.assert_array_equal(upper, np.concatenate([np.minimum(high, INFINITY), bound]))
+    np.testing.assert_array_equal(
+        lower, np.concatenate([np.maximum(low, -INFINITY), np.full(rows, -INFINITY)])
+    )
+    np.testing.assert_array_equal(sense, np.concatenate([(low == high) * 5, np.zeros(rows)]))
+    assert fixed == np.count_nonzero(low == high)
+    x = rng.normal(size=n) * 2.0
+    x[rng.random(n) < 0.1] = np.nan
+    clipped = np.minimum(np.maximum(x, low), high)
+    at_bound = (clipped <= low + ROW_TOLERANCE) | (clipped >= high - ROW_TOLERANCE)
+    assert run(_clip_to_box, python, x, low, high) == np.count_nonzero(at_bound)
+    np.testing.assert_array_equal(x, clipped)

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import daqp
 import numpy as np
 
+from graspsim.compiled import kernel
 from graspsim.qp.configuration import Configuration
 from graspsim.qp.limits.base import Limit
 from graspsim.qp.limits.locked_joints import LockedJoints
@@ -139,15 +140,9 @@ class QPSolver:
         size = n + rows
         upper, lower, sense = self._upper[:size], self._lower[:size], self._sense[:size]
         low, high = problem.low, problem.high
-        np.minimum(high, INFINITY, out=upper[:n])
-        np.maximum(low, -INFINITY, out=lower[:n])
-        upper[n:] = problem.bound
-        lower[n:] = -INFINITY
-        fixed = low == high
-        np.multiply(fixed, _EQUALITY, out=sense[:n], casting="unsafe")
-        sense[n:] = _INEQUALITY
-        # Small-array numpy calls cost microseconds each on this path: counts rather than
-        # any/all/sum, ufuncs rather than np.clip and np.where.
+        # Small-array numpy calls cost microseconds each on this path: the bounds' buffers
+        # filled and the solution clipped by compiled loops.
+        fixed = _fill_bounds(low, high, problem.bound, upper, lower, sense)
         x, _, flag, _ = daqp.solve(
             problem.hessian,
             problem.linear,
@@ -159,13 +154,57 @@ class QPSolver:
         )
         if flag not in _SOLVED:
             return Solution(np.zeros(n), "failed", 0)
-        x = np.minimum(np.maximum(x, low), high)  # DAQP meets the bounds to its tolerance
+        at_bound = _clip_to_box(x, low, high)  # DAQP meets the bounds to its tolerance
         active = _active(problem.matrix, problem.bound, x)
         if active:
             return Solution(x, "active_set", active)
-        at_bound = (x <= low + ROW_TOLERANCE) | (x >= high - ROW_TOLERANCE)
-        bounded = np.count_nonzero(at_bound) > np.count_nonzero(fixed)
-        return Solution(x, "box" if bounded else "unconstrained", 0)
+        return Solution(x, "box" if at_bound > fixed else "unconstrained", 0)
+
+
+@kernel
+def _fill_bounds(
+    low: np.ndarray,
+    high: np.ndarray,
+    bound: np.ndarray,
+    upper: np.ndarray,
+    lower: np.ndarray,
+    sense: np.ndarray,
+) -> int:
+    """DAQP's bounds in place: the box (its infinities as ``±INFINITY``) then the rows' upper
+    bounds (lower ``−INFINITY``); ``sense`` marks equalities where ``low == high``. Returns the
+    number of those fixed variables."""
+    n = len(low)
+    fixed = 0
+    for i in range(n):
+        upper[i] = min(high[i], INFINITY)
+        lower[i] = max(low[i], -INFINITY)
+        if low[i] == high[i]:
+            sense[i] = _EQUALITY
+            fixed += 1
+        else:
+            sense[i] = _INEQUALITY
+    for j in range(len(bound)):
+        upper[n + j] = bound[j]
+        lower[n + j] = -INFINITY
+        sense[n + j] = _INEQUALITY
+    return fixed
+
+
+@kernel
+def _clip_to_box(x: np.ndarray, low: np.ndarray, high: np.ndarray) -> int:
+    """``x`` clipped into ``[low, high]`` in place (a NaN stays NaN, as numpy's minimum and
+    maximum keep it); returns how many variables are within ``ROW_TOLERANCE`` of a bound."""
+    at_bound = 0
+    for i in range(len(x)):
+        value = x[i]
+        if value < low[i]:
+            value = low[i]
+        if value > high[i]:
+            value = high[i]
+        x[i] = value
+        if value <= low[i] + ROW_TOLERANCE or value >= high[i] - ROW_TOLERANCE:
+            at_bound += 1
+    return at_bound
 
 
 def _active(matrix: np.ndarray, bound: np.ndarray, x: np.ndarray) -> int:
