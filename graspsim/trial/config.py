@@ -27,6 +27,7 @@ from controllers import LAW_SPECS
 from graspsim.grasp_contacts import FINGER_GROUPS
 from graspsim.model_files import is_variant, object_spec
 from graspsim.qp.limits.collision_avoidance import DETECTION_DISTANCE, GAIN, MINIMUM_DISTANCE
+from graspsim.qp.limits.support_plane import PAD_DISTANCE
 from graspsim.scene import physics_timestep
 from graspsim.user_objects import (
     ObjectOptions,
@@ -174,6 +175,11 @@ class TrialConfig:
     avoidance_distance: float = MINIMUM_DISTANCE
     avoidance_detection: float = DETECTION_DISTANCE
     avoidance_gain: float = GAIN
+    #: The hand kept above the table top as a plane from the scene's model
+    #: (graspsim/qp/limits/support_plane.py), in place of its pairs with the top's box; with
+    #: avoidance only. The pads keep ``support_pad_distance`` (m), the links the avoidance's.
+    support_plane: bool = False
+    support_pad_distance: float = PAD_DISTANCE
     #: Regrasps after an attempt that ended blocked, contact_lost, joint_limit or timeout: open,
     #: back off, place again from a pre-grasp chosen with what the attempt sensed
     #: (graspsim/trial/regrasp.py); 0 (the paper's procedure): every trial is its first attempt.
@@ -266,6 +272,8 @@ class TrialConfig:
             raise ValueError(f"max_ticks must be positive, got {self.max_ticks!r}")
         if not 0.0 <= self.avoidance_distance < self.avoidance_detection:
             raise ValueError("need 0 <= avoidance_distance < avoidance_detection")
+        if not 0.0 <= self.support_pad_distance < self.avoidance_detection:
+            raise ValueError("need 0 <= support_pad_distance < avoidance_detection")
         if not 0.0 < self.avoidance_gain <= 1.0:
             raise ValueError(f"avoidance_gain must be in (0, 1], got {self.avoidance_gain!r}")
         if not (isinstance(self.regrasps, int) and not isinstance(self.regrasps, bool)) or (

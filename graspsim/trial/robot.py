@@ -26,8 +26,10 @@ from graspsim.qp.limits import (
     CollisionAvoidanceLimit,
     JointPositionLimit,
     LockedJoints,
+    SupportPlaneLimit,
     VelocityLimit,
     avoidance_for_scene,
+    support_for_scene,
 )
 from graspsim.qp.tasks import (
     ArmNormalTask,
@@ -136,16 +138,31 @@ class TrialRobot:
             # Two contacts: F1 and F2 stay side by side (the spread motor is not backdrivable).
             self.limits.append(LockedJoints([self.spread_var], n))
         self.avoidance: CollisionAvoidanceLimit | None = None
+        self.support: SupportPlaneLimit | None = None
+        rows = 0
+        if cfg.avoidance and cfg.support_plane:
+            self.support = support_for_scene(
+                self.scene,
+                self.kin,
+                minimum_distance=cfg.avoidance_distance,
+                pad_distance=cfg.support_pad_distance,
+                detection_distance=cfg.avoidance_detection,
+                gain=cfg.avoidance_gain,
+            )
+            self.limits.append(self.support)
+            rows += self.support.max_rows
         if cfg.avoidance:
             self.avoidance = avoidance_for_scene(
                 self.scene,
                 self.kin,
+                above_plane=self.support.geoms if self.support else (),
                 minimum_distance=cfg.avoidance_distance,
                 detection_distance=cfg.avoidance_detection,
                 gain=cfg.avoidance_gain,
             )
             self.limits.append(self.avoidance)
-        self.solver = QPSolver(n, max_rows=self.avoidance.max_rows if self.avoidance else 0)
+            rows += self.avoidance.max_rows
+        self.solver = QPSolver(n, max_rows=rows)
         self.posture = PostureTask(self.arm_vars, np.zeros(len(ARM_JOINTS)))
         self.damping = DampingTask()
         self.q_target = np.zeros(n)
@@ -258,7 +275,11 @@ class TrialRobot:
         self.joint_limit.clip(self.q_target)
         self.q_velocity = solution.x
         self.qp_path = solution.path
-        self.avoidance_rows = solution.active_rows
+        # The support plane's held rows are not an obstruction (``blocked`` counts the object's
+        # and the arm's): a pad stopped above the table leaves the law the rest of the grasp.
+        held = solution.active_rows
+        support = self.support.held(solution.x) if held and self.support is not None else 0
+        self.avoidance_rows = held - support
 
     def _joint_targets(self, memory: ContactMemory) -> dict[int, float]:
         """Velocity targets of directly commanded joints: the fingers of a virtual finger with no
@@ -303,8 +324,10 @@ class TrialRobot:
     # -- reading, for the record ----------------------------------------------------------------
 
     def avoidance_names(self) -> list[str]:
-        """The pairs the collision avoidance had rows for on the last tick ("robot/world")."""
-        return [] if self.avoidance is None else self.avoidance.names()
+        """The pairs the collision avoidance (and the support plane) had rows for on the last
+        tick ("robot/world")."""
+        support = [] if self.support is None else self.support.names()
+        return support + ([] if self.avoidance is None else self.avoidance.names())
 
     def orientation(self) -> float:
         """Hand orientation now, from the true contacts (sensed if the truth lacks a finger, by

@@ -8,6 +8,7 @@ from graspsim.qp.limits.collision_avoidance import (
 )
 from graspsim.qp.limits.joint_position_limit import JointPositionLimit
 from graspsim.qp.limits.locked_joints import LockedJoints
+from graspsim.qp.limits.support_plane import SupportPlaneLimit, support_for_scene
 from graspsim.qp.limits.velocity_limit import VelocityLimit
 
 __all__ = [
@@ -17,7 +18,9 @@ __all__ = [
     "JointPositionLimit",
     "Limit",
     "LockedJoints",
+    "SupportPlaneLimit",
     "VelocityLimit",
     "avoidance_for_scene",
     "collision_pairs",
+    "support_for_scene",
 ]

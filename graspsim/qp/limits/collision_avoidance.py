@@ -179,10 +179,15 @@ def _normal(
 
 
 def avoidance_for_scene(
-    scene: Scene, kinematics: RobotKinematics, **parameters: float
+    scene: Scene,
+    kinematics: RobotKinematics,
+    above_plane: np.ndarray = (),
+    **parameters: float,
 ) -> CollisionAvoidanceLimit:
     """The limit of a scene: its robot's links against its object, the robot against its table
     (not the floor plane), witness-point Jacobians from the Pinocchio frames of the geoms' bodies;
+    the geoms ``above_plane`` are left out against the table's top (a
+    :class:`~graspsim.qp.limits.support_plane.SupportPlaneLimit` keeps them above it);
     ``parameters`` are the limit's keyword arguments (distances, gain, rows)."""
     model, robot = scene.model, scene.robot
     table = [
@@ -193,6 +198,10 @@ def avoidance_for_scene(
     pairs = collision_pairs(
         model, robot.robot_geoms, robot.tip_geoms, scene.object_geoms, np.array(table)
     )
+    if len(above_plane):
+        top = model.geom("table_top").id
+        left = np.isin(pairs[:, 0], np.asarray(above_plane)) & (pairs[:, 1] == top)
+        pairs = pairs[~left]
     frames = np.full(model.ngeom, -1)
     for g in robot.robot_geoms:
         frames[g] = kinematics.frame_id(model.body(model.geom_bodyid[g]).name)
