@@ -9,7 +9,6 @@ import shlex
 import sys
 from pathlib import Path
 
-from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
     add_avoidance_argument,
@@ -25,10 +24,11 @@ from experiments.cli import (
     output_path,
     positive_int,
 )
-from experiments.records import RECORDS, BatchError
-from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
+from graspsim.batch.experiment import DEFAULT_LAW, SEED_STRIDE, Experiment
+from graspsim.batch.records import RECORDS, BatchError
+from graspsim.batch.runs import run_batch
 
-#: How a run's default output folder is named (experiments.summary.experiment_name).
+#: How a run's default output folder is named (graspsim.batch.summary.experiment_name).
 OUT_SUFFIXES = (
     "_<law> for another law, _free with --free-object, _no_avoidance appended; --set and "
     "--config do not change it: give such a run its own --out"

@@ -5,7 +5,7 @@
 
 Writes OUT/trials.jsonl, OUT/summary.json and the figures OUT/orientation.png and
 OUT/residuals.png (OUT defaults to out/squirt_bottle or out/detergent_bottle); see
-experiments.batch. Any TrialConfig field can be set with ``--set NAME=VALUE`` or ``--config
+graspsim.batch.runs. Any TrialConfig field can be set with ``--set NAME=VALUE`` or ``--config
 FILE.toml`` (see experiments.cli); OUT/run.json records the configuration the run used.
 """
 
@@ -16,8 +16,8 @@ import sys
 
 from experiments.batch_cli import add_batch_arguments, run_cli
 from experiments.cli import OneLineParser, StoreExplicit, config_from_args
-from experiments.summary import Experiment
-from experiments.summary import experiment_name as name_of
+from graspsim.batch.experiment import Experiment
+from graspsim.batch.experiment import experiment_name as name_of
 
 BOTTLES = {"squirt": "squirt_bottle", "detergent": "detergent_bottle"}
 #: The paper's trial counts (Experiment 3).

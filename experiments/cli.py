@@ -486,7 +486,8 @@ EXECUTORS = ("process", "ray")
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
-    """The shared ``--executor`` and ``--ray-address`` flags (:mod:`experiments.ray_executor`)."""
+    """The shared ``--executor`` and ``--ray-address`` flags
+    (:mod:`graspsim.batch.ray_executor`)."""
     parser.add_argument(
         "--executor",
         choices=EXECUTORS,
@@ -508,12 +509,12 @@ def executor_from_args(parser: OneLineParser, args: argparse.Namespace):
     """The trial runner ``--executor`` names (None: the default process pool); one error line
     and exit code 2 for ``--executor ray`` without Ray, for a cluster address where no Ray
     answers (checked here, before the run writes anything; within 2 * ``PROBE_TIMEOUT_S`` of
-    :mod:`experiments.ray_executor`), or for ``--ray-address`` without ``--executor ray``."""
+    :mod:`graspsim.batch.ray_executor`), or for ``--ray-address`` without ``--executor ray``."""
     if args.executor != "ray":
         if args.ray_address is not None:
             parser.error("argument --ray-address: only with --executor ray")
         return None
-    from experiments.ray_executor import INSTALL_HINT, ray_runner, reach_problem
+    from graspsim.batch.ray_executor import INSTALL_HINT, ray_runner, reach_problem
 
     try:
         import ray  # noqa: F401

@@ -34,7 +34,6 @@ import numpy as np
 
 from controllers import LAW_SPECS
 from controllers.registry import LawError
-from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
     add_avoidance_argument,
@@ -48,8 +47,9 @@ from experiments.cli import (
     output_path,
     positive_int,
 )
-from experiments.records import RECORDS, BatchError
-from experiments.summary import DEFAULT_LAW, SEED_STRIDE, Experiment
+from graspsim.batch.experiment import DEFAULT_LAW, SEED_STRIDE, Experiment
+from graspsim.batch.records import RECORDS, BatchError
+from graspsim.batch.runs import run_batch
 from graspsim.files import write_atomically
 
 LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")

@@ -31,7 +31,7 @@ from experiments.cli import (
     non_negative_int,
     positive_int,
 )
-from experiments.summary import trial_seed
+from graspsim.batch.experiment import trial_seed
 from graspsim.contact_quality import ContactQuality, contact_quality
 from graspsim.trial import TrialConfig, run_trial
 from graspsim.trial.robot import scene_for

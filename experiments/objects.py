@@ -7,7 +7,7 @@ a short batch per object and a contact sheet of its final grasps.
 
 Each object's run goes to OUT/<object> (OUT defaults to out/objects; a file object's folder is
 its file's stem): trials.jsonl, summary.json, the figures, snapshots/ and contact_sheet.png, as
-for any batch (experiments.batch); the command ends with a table of the objects' outcomes. Any
+for any batch (graspsim.batch.runs); the command ends with a table of the objects' outcomes. Any
 TrialConfig field can be set with ``--set NAME=VALUE`` or ``--config FILE.toml`` (a mesh's make in
 its ``[object]`` table); the contacts are two.
 """
@@ -17,11 +17,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from experiments.batch import run_batch
 from experiments.batch_cli import add_batch_arguments, report
 from experiments.cli import OneLineParser, config_from_args, executor_from_args, object_name
-from experiments.records import BatchError
-from experiments.summary import SEED_STRIDE, Experiment
+from graspsim.batch.experiment import SEED_STRIDE, Experiment
+from graspsim.batch.records import BatchError
+from graspsim.batch.runs import run_batch
 from graspsim.model_files import SHIPPED_OBJECTS
 from graspsim.user_objects import is_object_path
 

@@ -6,7 +6,7 @@
     python -m experiments.regression --demonstrate      # planted regressions it must catch
     python -m experiments.regression --regenerate       # new references (from a checkout)
 
-Each experiment of :data:`experiments.references.REGRESSION_EXPERIMENTS` runs its first
+Each experiment of :data:`graspsim.batch.references.REGRESSION_EXPERIMENTS` runs its first
 ``--trials`` seeds (10, as ``tests/test_experiments_regression.py``) and five statistical checks
 compare them with the reference run of ``tests/reference/`` (outcomes, near-target share, final
 and initial orientation histograms, converged tick quartiles; :mod:`graspsim.batch.
@@ -43,8 +43,8 @@ from experiments.cli import (
     output_path,
     positive_int,
 )
-from experiments.records import BatchError
-from experiments.references import (
+from graspsim.batch.records import BatchError
+from graspsim.batch.references import (
     REFERENCE_TRIALS,
     REGRESSION_EXPERIMENTS,
     REGRESSION_TRIALS,

@@ -58,7 +58,7 @@ import numpy as np
 import pandas as pd
 
 from experiments.cli import OneLineParser, config_fields, output_path
-from experiments.records import RECORDS, BatchError, read_records
+from graspsim.batch.records import RECORDS, BatchError, read_records
 from graspsim.files import write_with
 from graspsim.ground_truth import OBJECT_MOTION_FIELDS
 from graspsim.robot_index import FINGERS

@@ -25,7 +25,7 @@ there):
   is a constant and is not.
 
 Every cell (factor, level, contact count) is an ordinary batch of
-:func:`experiments.batch.run_batch` (parallel on ``--workers`` processes, a progress bar, faults
+:func:`graspsim.batch.runs.run_batch` (parallel on ``--workers`` processes, a progress bar, faults
 recorded as ``unstable``, ``--resume`` continues it) in ``OUT/<factor>/<level>/<contacts>``.
 The default level of every factor is the same configuration, the baseline: it runs once, in
 ``OUT/baseline/<contacts>``, and its row appears under every factor.
@@ -53,7 +53,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controllers import LAW_SPECS
-from experiments.batch import run_batch
 from experiments.cli import (
     OneLineParser,
     add_avoidance_argument,
@@ -66,9 +65,10 @@ from experiments.cli import (
     output_path,
     positive_int,
 )
-from experiments.pool import TrialRunner
-from experiments.records import BatchError
-from experiments.summary import DEFAULT_LAW, Experiment
+from graspsim.batch.experiment import DEFAULT_LAW, Experiment
+from graspsim.batch.pool import TrialRunner
+from graspsim.batch.records import BatchError
+from graspsim.batch.runs import run_batch
 from graspsim.files import write_atomically, write_with
 from graspsim.trial import TrialConfig
 
@@ -317,7 +317,7 @@ def run_sweep(
 ) -> list[dict]:
     """Run (or, with ``resume``, finish) every cell's batch and write the table and figures;
     returns the rows. A cell shared by several rows (the baseline) runs once. ``executor``: the
-    trials' runner (default the process pool; :mod:`experiments.ray_executor` for Ray)."""
+    trials' runner (default the process pool; :mod:`graspsim.batch.ray_executor` for Ray)."""
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     summaries: dict[Path, dict] = {}

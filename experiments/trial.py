@@ -53,7 +53,7 @@ from experiments.cli import (
     given_flags,
     output_path,
 )
-from experiments.records import RECORDS, BatchError, finite, read_records
+from graspsim.batch.records import RECORDS, BatchError, finite, read_records
 from graspsim.files import write_atomically
 from graspsim.trial import TrialConfig, TrialRecord, run_trial
 

@@ -15,7 +15,7 @@ from rerun.chunk import RrdReader
 
 from controllers.simulate import Trajectory
 from experiments import compare, compare_laws, demo
-from experiments.records import RECORDS, read_records
+from graspsim.batch.records import RECORDS, read_records
 from graspsim.trial import OUTCOMES
 
 

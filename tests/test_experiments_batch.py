@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from experiments import batch, bottles, compare, towel_roll
-from experiments import records as record_files
-from experiments.batch import run_batch
-from experiments.records import read_records
-from experiments.summary import Experiment, mean_residuals, summarise
+from graspsim.batch import records as record_files
+from graspsim.batch.experiment import Experiment
+from graspsim.batch.records import read_records
+from graspsim.batch.runs import run_batch
+from graspsim.batch.summary import mean_residuals, summarise
 from graspsim.trial import TrialConfig, TrialRecord
 
 # Short real trials: a 40-tick timeout keeps each under half a second.
@@ -440,7 +441,7 @@ def test_two_runs_never_write_one_log(tmp_path, capsys):
 
 
 def test_figures_say_what_they_count_and_spread_the_first_steps():
-    from experiments.figures import orientation_plot, residuals_plot
+    from graspsim.batch.figures import orientation_plot, residuals_plot
 
     config = TrialConfig()
     records = [record_files.finite(_fake_record(config, s).to_json()) for s in range(3)]

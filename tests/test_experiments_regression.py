@@ -28,7 +28,7 @@ import math
 import pytest
 from scipy.stats import betabinom
 
-from experiments.references import (
+from graspsim.batch.references import (
     REFERENCE_DIR,
     REGRESSION_EXPERIMENTS,
     REGRESSION_TRIALS,

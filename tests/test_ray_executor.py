@@ -22,9 +22,10 @@ import pytest
 
 ray = pytest.importorskip("ray", reason="the cluster extra (CI installs it with the test extra)")
 
-from experiments import ray_executor, towel_roll  # noqa: E402
-from experiments.ray_executor import run_trials_ray  # noqa: E402
-from experiments.records import (  # noqa: E402
+from experiments import towel_roll  # noqa: E402
+from graspsim.batch import ray_executor  # noqa: E402
+from graspsim.batch.ray_executor import run_trials_ray  # noqa: E402
+from graspsim.batch.records import (  # noqa: E402
     CRASH_REASON,
     RECORDS,
     BatchError,

@@ -12,9 +12,10 @@ import pytest
 
 import graspsim.trial.run as run_module
 from experiments.cli import OneLineParser, add_trial_arguments, config_from_args
-from experiments.figures import orientation_plot
 from experiments.results import load, load_attempts
-from experiments.summary import Experiment, experiment_name, summarise
+from graspsim.batch.experiment import Experiment, experiment_name
+from graspsim.batch.figures import orientation_plot
+from graspsim.batch.summary import summarise
 from graspsim.scene import Scene
 from graspsim.trial import TrialConfig, TrialObserver, run_trial
 from graspsim.trial.regrasp import MIN_APPROACH_CHANGE, face_of

@@ -32,11 +32,11 @@ from pathlib import Path
 import pytest
 
 from controllers import LAW_SPECS, LAWS
-from experiments import records as record_files
 from experiments import towel_roll
-from experiments.batch import run_batch
-from experiments.records import CRASH_REASON, RECORDS, read_records
-from experiments.summary import Experiment
+from graspsim.batch import records as record_files
+from graspsim.batch.experiment import Experiment
+from graspsim.batch.records import CRASH_REASON, RECORDS, read_records
+from graspsim.batch.runs import run_batch
 from graspsim.model_files import OBJECTS
 from graspsim.trial import OUTCOMES, TrialConfig, TrialRecord
 
@@ -118,9 +118,9 @@ from pathlib import Path
 if {sig} != signal.SIGKILL:
     signal.signal({sig}, signal.SIG_DFL)
 sys.path.insert(0, {tests!r})
-from experiments import records
-from experiments.batch import run_batch
-from experiments.summary import Experiment
+from graspsim.batch import records
+from graspsim.batch.runs import run_batch
+from graspsim.batch.experiment import Experiment
 from graspsim.trial import TrialConfig
 from test_reliability import fake_record
 
@@ -174,9 +174,9 @@ GROUP_SCRIPT = """
 import sys, time
 from pathlib import Path
 sys.path.insert(0, {tests!r})
-from experiments import records
-from experiments.batch import run_batch
-from experiments.summary import Experiment
+from graspsim.batch import records
+from graspsim.batch.runs import run_batch
+from graspsim.batch.experiment import Experiment
 from graspsim.trial import TrialConfig
 from test_reliability import fake_record
 

@@ -19,8 +19,8 @@ from PIL import Image
 
 from experiments import snapshots as snapshot_command
 from experiments import view
-from experiments.records import finite
 from graspsim import render
+from graspsim.batch.records import finite
 from graspsim.media import snapshots
 from graspsim.media import video as videos
 from graspsim.scene import SceneConfig, build_scene
@@ -367,7 +367,7 @@ def test_a_batch_with_snapshots_pictures_every_trial_and_resume_fills_gaps(tmp_p
     the records the same as without (pictures do not change a trial); a picture that went
     missing is made again by ``--resume`` (its seed re-runs), the others are left alone."""
     from experiments import towel_roll
-    from experiments.records import RECORDS, read_records
+    from graspsim.batch.records import RECORDS, read_records
 
     argv = ["--trials", "3", "--max-ticks", "30", "--workers", "2", "--quiet"]
     plain, pictured = tmp_path / "plain", tmp_path / "pictured"

@@ -30,7 +30,7 @@ from controllers.registry import (
 )
 from experiments import robustness, towel_roll
 from experiments import trial as trial_command
-from experiments.records import RECORDS, read_records, run_one
+from graspsim.batch.records import RECORDS, read_records, run_one
 from graspsim.trial import OUTCOMES, Outcome, TrialConfig
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -380,7 +380,7 @@ def test_resume_and_trial_from_run_the_same_law_again(laws_file, tmp_path, monke
 
 
 def test_the_default_folder_is_named_by_the_law_s_spec(laws_file):
-    from experiments.summary import experiment_name
+    from graspsim.batch.experiment import experiment_name
 
     assert experiment_name(TrialConfig(law=f"{laws_file}:SPEC")) == "towel_roll_2_gentle_force"
     assert experiment_name(TrialConfig(law=f"{laws_file}:gentle")) == "towel_roll_2_gentle"

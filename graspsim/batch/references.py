@@ -16,11 +16,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from experiments.batch import run_batch
-from experiments.pool import TrialRunner
-from experiments.records import RECORDS, latest, read_records
-from experiments.summary import TARGET_ORIENTATION, Experiment
+from graspsim.batch.experiment import Experiment
+from graspsim.batch.pool import TrialRunner
+from graspsim.batch.records import RECORDS, latest, read_records
 from graspsim.batch.regression_checks import CheckResult, check_run
+from graspsim.batch.runs import run_batch
+from graspsim.batch.summary import TARGET_ORIENTATION
 from graspsim.files import write_json
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.model_files import checkout_root
@@ -29,7 +30,7 @@ from graspsim.trial import TrialConfig
 #: The checkout this module runs from (the references live in its tests/; an installed
 #: package has none, and never writes into its install folder).
 CHECKOUT = checkout_root()
-REFERENCE_DIR = (CHECKOUT or Path(__file__).resolve().parent.parent) / "tests" / "reference"
+REFERENCE_DIR = (CHECKOUT or Path(__file__).resolve().parents[2]) / "tests" / "reference"
 REGENERATE = "python -m experiments.regression --regenerate"
 
 #: Seeds of a reference run, and of the suite's reduced run (the reference's first ones).

@@ -3,7 +3,7 @@ progress bar; a trial that kills its worker is re-run alone.
 
 The seam for other executors (a cluster) is :class:`TrialRunner`: a function with the signature
 and the fault semantics of :func:`run_trials`. The executor only runs trials and hands their
-records back; writing them (the log, :class:`experiments.records.RecordLog`) stays with the
+records back; writing them (the log, :class:`graspsim.batch.records.RecordLog`) stays with the
 caller's ``on_record``.
 """
 
@@ -23,7 +23,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Protocol
 
-from experiments.records import crash_record, run_one, trial_outputs
+from graspsim.batch.records import crash_record, run_one, trial_outputs
 from graspsim.trial import TrialConfig
 
 
@@ -31,13 +31,13 @@ class TrialRunner(Protocol):
     """An executor of a batch's trials: :func:`run_trials` or another with its contract.
 
     ``runner(config, seeds, workers, on_record, trace_dir, snapshot_dir)`` runs every seed of
-    ``seeds`` once with :func:`experiments.records.run_one` (its ``trace`` and
-    ``snapshots`` from :func:`experiments.records.trial_outputs`) on at most ``workers`` trials
+    ``seeds`` once with :func:`graspsim.batch.records.run_one` (its ``trace`` and
+    ``snapshots`` from :func:`graspsim.batch.records.trial_outputs`) on at most ``workers`` trials
     at a time, and calls ``on_record(record)`` in the calling process, once per seed, as each
     finishes (in any order).
     Faults: a trial that raises is already an ``unstable`` record (``run_one``); a trial whose
     worker process dies is run once more on its own, and if that worker dies too its record is
-    :func:`experiments.records.crash_record` (retried by ``--resume``). Any exception, from
+    :func:`graspsim.batch.records.crash_record` (retried by ``--resume``). Any exception, from
     ``on_record`` (a full disk) or a KeyboardInterrupt, stops the workers this runner started and
     propagates, with no further ``on_record`` call."""
 

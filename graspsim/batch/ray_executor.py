@@ -1,5 +1,5 @@
 """Trials on a Ray cluster (``--executor ray``): the same records, resumability and fault handling
-as the process pool of :mod:`experiments.pool`, across as many machines as the cluster has.
+as the process pool of :mod:`graspsim.batch.pool`, across as many machines as the cluster has.
 
 Ray is an optional extra (``pip install -e ".[cluster]"``). Without an address (``--ray-address``
 or the ``RAY_ADDRESS`` variable) a local Ray is started on this machine with ``workers`` CPUs and
@@ -9,7 +9,7 @@ worker that ran the trial, so on a multi-node cluster the output folder must be 
 every node sees.
 
 Faults, as in the pool: a trial that raises is an ``unstable`` record made inside the worker
-(:func:`experiments.records.run_one`); a trial whose worker process dies is run once more (Ray's
+(:func:`graspsim.batch.records.run_one`); a trial whose worker process dies is run once more (Ray's
 own task retry, ``max_retries=1``) and, if that worker dies too, recorded as ``unstable`` with the
 reason "the trial's worker process died (crash)". Records are written by the driver only, as each
 trial finishes, so an interrupted run keeps every finished trial.
@@ -43,7 +43,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from controllers import LAW_SPECS
-from experiments.records import BatchError, crash_record, run_one, trial_outputs
+from graspsim.batch.records import BatchError, crash_record, run_one, trial_outputs
 from graspsim.trial import TrialConfig
 
 #: What ``--executor ray`` needs and how to get it: the one error line without Ray.
@@ -168,7 +168,7 @@ def _with_law(
 
 
 def ray_runner(address: str | None = None):
-    """A :class:`experiments.pool.TrialRunner` on Ray: :func:`run_trials_ray` joining
+    """A :class:`graspsim.batch.pool.TrialRunner` on Ray: :func:`run_trials_ray` joining
     ``address`` (None: the ``RAY_ADDRESS`` variable, else a local Ray)."""
     return functools.partial(run_trials_ray, address=address)
 
@@ -189,7 +189,7 @@ def run_trials_ray(
     ``address``: a Ray cluster to join (``"auto"``, ``"ray://host:10001"``, ``"host:6379"``);
     default the ``RAY_ADDRESS`` variable, else a local Ray with ``workers`` CPUs.
     ``workers`` is also the most trials in flight on a local Ray; a cluster runs as many as it
-    has CPUs for. ``trial`` is what each task runs (:func:`experiments.records.run_one`; a
+    has CPUs for. ``trial`` is what each task runs (:func:`graspsim.batch.records.run_one`; a
     test passes one that crashes)."""
     if not seeds:
         return

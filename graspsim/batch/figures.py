@@ -30,6 +30,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from graspsim.batch.summary import mean_residuals
 from graspsim.files import write_atomically
 
 TITLES = {
@@ -112,8 +113,6 @@ def orientation_plot(summary: dict) -> Figure:
 
 def residuals_plot(summary: dict, records: list[dict]) -> Figure:
     """Mean true ε_f and ε_m against controller step (log axis) over the converged trials."""
-    from experiments.summary import mean_residuals
-
     means = mean_residuals(records)
     figure, axes = plt.subplots(1, 2, figsize=(9, 3.6))
     for axis, key, label in zip(

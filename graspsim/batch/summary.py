@@ -1,63 +1,22 @@
 """A run's summary (deterministic, from the records sorted by seed) and the mean residual curves
-of its figures."""
+of its figures (:mod:`graspsim.batch.figures`)."""
 
 from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import dataclass
 
 import numpy as np
 
-from controllers import LAW_SPECS
-from experiments.records import finite, latest
+from graspsim.batch.experiment import Experiment
+from graspsim.batch.records import finite, latest
 from graspsim.trial import OUTCOMES, TrialConfig
 
-SEED_STRIDE = 100_000
 HISTOGRAM_BINS = 10
 HISTOGRAM_RANGE = (0.0, math.pi / 2)
 #: Where converged grasps should end (the paper's main peaks): 2 contacts orthogonal to the
 #: major axis (Fig. 4b), 3 contacts with the contact plane's normal along it (Fig. 6b).
 TARGET_ORIENTATION = {2: (math.pi / 2, 0.25), 3: (0.0, 0.3)}
-#: The default law: TrialConfig's (one owner).
-DEFAULT_LAW = TrialConfig.law
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """A named batch: the trial configuration, how many trials and the base seed."""
-
-    name: str
-    config: TrialConfig
-    trials: int
-    seed: int = 0
-
-    def seeds(self) -> list[int]:
-        return [trial_seed(self.seed, i) for i in range(self.trials)]
-
-
-def trial_seed(base: int, index: int) -> int:
-    """The seed of trial ``index`` of a run with base seed ``base``."""
-    if not 0 <= index < SEED_STRIDE:
-        raise ValueError(f"at most {SEED_STRIDE} trials per run")
-    return base * SEED_STRIDE + index
-
-
-def experiment_name(config: TrialConfig) -> str:
-    """``towel_roll_2``, ``squirt_bottle``, ...; a non-default law (its name; a law of one's own:
-    its spec's name), a free object, no avoidance or regrasps are appended."""
-    name = f"towel_roll_{config.contacts}" if config.object == "towel_roll" else config.object
-    if config.object != "towel_roll" and config.contacts != 2:
-        name += f"_{config.contacts}"
-    if config.law != DEFAULT_LAW:
-        name += f"_{LAW_SPECS.label(config.law)}"
-    if not config.hold_object:
-        name += "_free"
-    if not config.avoidance:
-        name += "_no_avoidance"
-    if config.regrasps:
-        name += f"_regrasps{config.regrasps}"
-    return name
 
 
 def to_number(value) -> float:

@@ -4,7 +4,7 @@ records included), one trial run into a record, the append-only ``trials.jsonl``
 (:mod:`graspsim.files`).
 
 This is the writing side of a batch. How the trials are executed (a process pool, a cluster) is
-:mod:`experiments.pool`'s business; only the process that holds the :class:`RecordLog` writes."""
+:mod:`graspsim.batch.pool`'s business; only the process that holds the :class:`RecordLog` writes."""
 
 from __future__ import annotations
 
