@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from controllers._linalg import Array, tangential
@@ -9,6 +11,7 @@ from controllers._terms import force_term, moment_term
 from controllers.contacts import Contacts
 from controllers.law_spec import LawSpec
 from controllers.opposition import PARALLEL_TOL, with_escape
+from controllers.top_face import top_face_mask, with_top_face_escape
 
 #: Default damping λ of the projector (see :func:`approx_null_space_law`).
 DAMPING = 0.1
@@ -66,6 +69,7 @@ def approx_null_space_law(
     rcond: float = RCOND,
     escape: bool = True,
     parallel_tol: float = PARALLEL_TOL,
+    top_escape: bool = False,
 ) -> Array:
     """Eq. (25): u̇_j = u̇_f + N(Ĵ_f) u̇_m, the law of the paper's experiments (no curvature).
 
@@ -90,11 +94,25 @@ def approx_null_space_law(
 
     ``escape`` applies eq. (5) in parallel opposition. Returns (..., k, 3).
     ``parallel_tol``: the sine below which normals count as parallel (Definition 2).
+    ``top_escape`` (beyond the paper, off by default): eq. (5') replaces the output where one
+    contact is on a top face across the others (Definition 2', controllers/top_face.py).
     """
     _, v_f = force_term(contacts)
     _, y = moment_term(contacts)
     v = v_f + ns_projector_apply(contacts.normals, y, damping, rcond)
-    return with_escape(contacts, v, escape, parallel_tol=parallel_tol)
+    v = with_escape(contacts, v, escape, parallel_tol=parallel_tol)
+    return with_top_face_escape(contacts, v) if top_escape else v
 
 
-SPEC = LawSpec("approx_null_space", "eq. 25", approx_null_space_law)
+#: The name of what eq. (25) does where eq. (5') acts (:meth:`LawSpec.mode`, the record's mode).
+TOP_FACE_PHASE = "top-face escape (eq. 5')"
+
+
+def _phase(contacts: Contacts, params: Mapping[str, float | bool]) -> str | None:
+    """Eq. (25)'s phase: the top-face escape where it acts, else None (the law's name)."""
+    if params.get("top_escape", False) and top_face_mask(contacts).any():
+        return TOP_FACE_PHASE
+    return None
+
+
+SPEC = LawSpec("approx_null_space", "eq. 25", approx_null_space_law, phase=_phase)
