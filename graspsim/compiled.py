@@ -20,12 +20,15 @@ first compilation), and a change of :func:`kernel`'s options needs the cache cle
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from fractions import Fraction
 from pathlib import Path
 from typing import TypeVar
 
-from numba import njit
+from numba import njit, types
 from numba.core import config
+from numba.extending import intrinsic, overload
 
 from graspsim.user_objects import cache_dir
 
@@ -77,3 +80,31 @@ def kernel(function: F) -> F:
         return njit(cache=True, error_model="numpy")(function)
     finally:
         config.CACHE_DIR = saved
+
+
+def fma(a: float, b: float, c: float) -> float:
+    """``a b + c`` rounded once (a fused multiply-add), as OpenBLAS's kernels accumulate a small
+    matrix product: a kernel that sums ``x0 y0``, then ``fma(x1, y1, ·)``, ``fma(x2, y2, ·)``
+    gives numpy's ``matmul`` of the same small matrices bit for bit (on the pinned Haswell
+    kernels, :mod:`graspsim.blas_kernels`). Compiled, the processor's instruction; in Python
+    (a kernel's ``py_func``), exact rational arithmetic rounded once."""
+    if not all(map(math.isfinite, (a, b, c))):
+        return a * b + c
+    return float(Fraction(a) * Fraction(b) + Fraction(c))
+
+
+@intrinsic
+def _fma_instruction(typingctx, a, b, c):
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return signature, codegen
+
+
+@overload(fma)
+def _fma_compiled(a, b, c):
+    if all(isinstance(x, types.Float) for x in (a, b, c)):
+        return lambda a, b, c: _fma_instruction(a, b, c)
+    return None

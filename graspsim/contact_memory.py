@@ -195,11 +195,10 @@ def _curvature_along(
         d = (x / length, y / length, z / length)
         spanned = 0.0
         turned = 0.0
-        for a in range(3):
+        for a in range(3):  # in numpy's einsum order: Σ_ab (d_a M_ab) d_b, row by row
             for b in range(3):
-                weight = d[a] * d[b]
-                spanned += weight * step_moments[i, a, b]
-                turned += weight * turn_moments[i, a, b]
+                spanned += d[a] * step_moments[i, a, b] * d[b]
+                turned += d[a] * turn_moments[i, a, b] * d[b]
         value = turned / max(spanned, 1e-18) if spanned > CURVATURE_MIN_STEP**2 else 0.0
         kappa[k] = min(max(value, 0.0), CURVATURE_MAX)
     return kappa

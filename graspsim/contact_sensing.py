@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from graspsim.compiled import kernel
+from graspsim.compiled import fma, kernel
 from graspsim.load_cell_noise import LoadCellNoise
 from graspsim.load_cells import FingertipLoadCells, raw_readings
 from graspsim.robot_index import RobotIndex
@@ -142,16 +142,18 @@ def _sense(
     for i in range(k):
         rot = site_xmat[sites[i]]
         w = wrench[i]
-        # The solution is frame-invariant: world frame from the start, f and τ rotated.
-        f0 = rot[0] * w[0] + rot[1] * w[1] + rot[2] * w[2]
-        f1 = rot[3] * w[0] + rot[4] * w[1] + rot[5] * w[2]
-        f2 = rot[6] * w[0] + rot[7] * w[1] + rot[8] * w[2]
-        t0 = rot[0] * w[3] + rot[1] * w[4] + rot[2] * w[5]
-        t1 = rot[3] * w[3] + rot[4] * w[4] + rot[5] * w[5]
-        t2 = rot[6] * w[3] + rot[7] * w[4] + rot[8] * w[5]
-        ff = f0 * f0 + f1 * f1 + f2 * f2
-        tf = f0 * t0 + f1 * t1 + f2 * t2
-        tt = t0 * t0 + t1 * t1 + t2 * t2
+        # The solution is frame-invariant: world frame from the start, f and τ rotated. The
+        # products of 3-vectors are summed as numpy's matmul of these small matrices does on
+        # the pinned OpenBLAS kernels (graspsim.compiled.fma), so the records keep their bits.
+        f0 = fma(rot[2], w[2], fma(rot[1], w[1], rot[0] * w[0]))
+        f1 = fma(rot[5], w[2], fma(rot[4], w[1], rot[3] * w[0]))
+        f2 = fma(rot[8], w[2], fma(rot[7], w[1], rot[6] * w[0]))
+        t0 = fma(rot[2], w[5], fma(rot[1], w[4], rot[0] * w[3]))
+        t1 = fma(rot[5], w[5], fma(rot[4], w[4], rot[3] * w[3]))
+        t2 = fma(rot[8], w[5], fma(rot[7], w[4], rot[6] * w[3]))
+        ff = fma(f2, f2, fma(f1, f1, f0 * f0))
+        tf = fma(f2, t2, fma(f1, t1, f0 * t0))
+        tt = fma(t2, t2, fma(t1, t1, t0 * t0))
         force = math.sqrt(ff)
         touching = force > threshold
         inv_force = 1.0 / (force + _FORCE_EPS)

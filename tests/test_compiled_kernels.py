@@ -14,6 +14,7 @@ that and far below any real error (a dropped term or a swapped index changes res
 
 from __future__ import annotations
 
+import os
 from ctypes import c_int
 
 import numpy as np
@@ -41,6 +42,15 @@ PROPERTY = settings(max_examples=60, deadline=None, derandomize=True, database=N
 TOL = 1e-9
 
 seeds = st.integers(0, 2**32 - 1)
+#: ``vec(f ⊗ τ) @ LEVI_CIVITA = f × τ`` (row-major vec of the outer product).
+LEVI_CIVITA = np.zeros((9, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    LEVI_CIVITA[3 * _i + _j, _k] = 1.0
+    LEVI_CIVITA[3 * _j + _i, _k] = -1.0
+#: numpy's matmul of 2 × 3 by 3 × 3 matrices sums as the kernels' fma chains on OpenBLAS's
+#: Haswell kernels (graspsim.blas_kernels pins them): there the compiled sensing equals its
+#: reference bit for bit, which keeps the records' bits.
+PINNED = os.environ.get("OPENBLAS_CORETYPE") == "Haswell"
 compiled_and_python = pytest.mark.parametrize("python", [False, True], ids=["compiled", "python"])
 
 
@@ -61,21 +71,24 @@ def sense_reference(wrench_site, site_pos, site_rot, r, threshold):
     before it was compiled): positions, normals, normal force, world force, torsion, active."""
     wrench = np.asarray(wrench_site, dtype=float).reshape(-1, 2, 3)
     ft = np.matmul(wrench, site_rot.transpose(0, 2, 1))  # rows (f, τ), world frame
-    f, tau = ft[:, 0], ft[:, 1]
-    f2, tf, t2 = np.sum(f * f, axis=1), np.sum(f * tau, axis=1), np.sum(tau * tau, axis=1)
+    f = ft[:, 0]
+    gram = np.matmul(ft, ft.transpose(0, 2, 1))  # [[f·f, f·τ], [τ·f, τ·τ]]
+    f2, tf, t2 = gram[:, 0, 0], gram[:, 0, 1], gram[:, 1, 1]
     force = np.sqrt(f2)
     active = force > threshold
     inv_force = 1.0 / (force + _FORCE_EPS)
     tf_u = tf * inv_force
     big_a = r * r * f2 + _MOMENT2_EPS
     big_b = t2 - big_a
-    x = (np.hypot(big_b, 2.0 * r * tf) - big_b) / (2.0 * big_a)
+    x = (np.hypot(big_b, (2.0 * r) * tf) - big_b) / (2.0 * big_a)
     a = -np.sqrt(x)
     tau_n = tf_u / (a - _A_EPS)
     den = 1.0 / (tau_n * tau_n + big_a)
+    # s = a u + g (τ − (τ·u) u) + h f × τ, g = τ_n / (τ_n² + R²F²), h = R / (τ_n² + R²F²)
     g = tau_n * den
-    s = ((a - g * tf_u) * inv_force)[:, None] * f + g[:, None] * tau
-    s += (r * den)[:, None] * np.cross(f, tau)
+    coef = np.array([(a - g * tf_u) * inv_force, g, r * den]).T[:, None, :]
+    cross = (f[:, :, None] * ft[:, 1, None, :]).reshape(-1, 1, 9) @ LEVI_CIVITA
+    s = np.matmul(coef, np.concatenate([ft, cross], axis=1))[:, 0]
     fallback = -f * inv_force[:, None]
     no_force = f2 == 0.0
     fallback[no_force] = site_rot[no_force, :, 2]
@@ -134,6 +147,8 @@ def test_sensing_kernel_matches_numpy_reference(python, case):
     np.testing.assert_array_equal(got[5], want[5])
     for value, reference in zip(got[:5], want[:5], strict=True):
         np.testing.assert_allclose(value, reference, rtol=TOL, atol=TOL * 20.0)
+        if PINNED:
+            np.testing.assert_array_equal(value, reference)
 
 
 # -- load cells ------------------------------------------------------------------------------
@@ -218,15 +233,14 @@ def test_contact_memory_kernels_match_numpy_reference(python, seed, ticks):
         state[2] = run(_remember, python, *state, point, normal, active)
         reference[2] = remember_reference(*reference, (point, normal), active)
         for value, expected in zip(state, reference, strict=True):
-            np.testing.assert_allclose(value, expected, rtol=TOL, atol=1e-18)
+            np.testing.assert_array_equal(value, expected)  # elementwise: the same bits
     fingers = rng.integers(0, 3, size=rng.integers(1, 4))
     directions = rng.normal(size=(len(fingers), 3))
     directions[0] *= rng.choice([0.0, 1.0, 1e-4])
-    np.testing.assert_allclose(
+    # Bit for bit: the kernel sums in numpy's einsum order.
+    np.testing.assert_array_equal(
         run(_curvature_along, python, state[3], state[4], fingers, directions),
         curvature_reference(reference[3], reference[4], fingers, directions),
-        rtol=TOL,
-        atol=TOL,
     )
 
 
@@ -243,13 +257,12 @@ def tracking_reference(jacobians, normals, velocities, curvature, radius):
     return projected.reshape(-1, jacobians.shape[2]), target.reshape(-1)
 
 
-def rates_reference(origins, rotations, points, gain, dead_band):
+def rates_reference(origins, fronts, points, gain, dead_band):
     """PadRollingTask's rates in numpy: ω = k (θ − θ_0) (s* × s)/|s* × s| beyond the band."""
     offset = points - origins
-    front = rotations @ PAD_FRONT
-    axis = np.cross(front, offset)
+    axis = np.cross(fronts, offset)
     sine = np.linalg.norm(axis, axis=1)
-    stray = np.arctan2(sine, np.sum(front * offset, axis=1)) - dead_band
+    stray = np.arctan2(sine, np.sum(fronts * offset, axis=1)) - dead_band
     length = np.linalg.norm(offset, axis=1)
     turning = (stray > 0) & (sine > 1e-9 * np.maximum(length, 1e-9))
     scale = np.where(turning, gain * stray / np.where(turning, sine, 1.0), 0.0)
@@ -282,9 +295,10 @@ def test_task_row_kernels_match_numpy_reference(python, seed, m):
     if m:
         points[0] = origins[0] + 0.012 * rng.choice([0.0, 1.0]) * (rotations[0] @ PAD_FRONT)
     gain, dead_band = rng.uniform(0.5, 5.0), rng.uniform(0.0, 0.5)
+    fronts = rotations @ PAD_FRONT
     np.testing.assert_allclose(
-        run(_rates, python, origins, rotations, points, gain, dead_band),
-        rates_reference(origins, rotations, points, gain, dead_band),
+        run(_rates, python, origins, fronts, points, gain, dead_band),
+        rates_reference(origins, fronts, points, gain, dead_band),
         rtol=TOL,
         atol=TOL,
     )
