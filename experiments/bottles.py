@@ -6,7 +6,7 @@
 Writes OUT/trials.jsonl, OUT/summary.json and the figures OUT/orientation.png and
 OUT/residuals.png (OUT defaults to out/squirt_bottle or out/detergent_bottle); see
 graspsim.batch.runs. Any TrialConfig field can be set with ``--set NAME=VALUE`` or ``--config
-FILE.toml`` (see experiments.cli); OUT/run.json records the configuration the run used.
+FILE.toml`` (see graspsim.cli.config_flags); OUT/run.json records the configuration the run used.
 """
 
 from __future__ import annotations
@@ -14,10 +14,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from experiments.batch_cli import add_batch_arguments, run_cli
-from experiments.cli import OneLineParser, StoreExplicit, config_from_args
 from graspsim.batch.experiment import Experiment
 from graspsim.batch.experiment import experiment_name as name_of
+from graspsim.cli.batch_command import add_batch_arguments, run_cli
+from graspsim.cli.config_flags import StoreExplicit, config_from_args
+from graspsim.cli.parser import OneLineParser
 
 BOTTLES = {"squirt": "squirt_bottle", "detergent": "detergent_bottle"}
 #: The paper's trial counts (Experiment 3).

@@ -34,22 +34,18 @@ import numpy as np
 
 from controllers import LAW_SPECS
 from controllers.registry import LawError
-from experiments.cli import (
-    OneLineParser,
-    add_avoidance_argument,
-    add_config_arguments,
-    add_executor_arguments,
-    add_max_ticks_argument,
-    add_workers_argument,
-    config_from_args,
-    executor_from_args,
-    non_negative_int,
-    output_path,
-    positive_int,
-)
 from graspsim.batch.experiment import DEFAULT_LAW, SEED_STRIDE, Experiment
 from graspsim.batch.records import RECORDS, BatchError
 from graspsim.batch.runs import run_batch
+from graspsim.cli.config_flags import add_config_arguments, config_from_args
+from graspsim.cli.flags import (
+    add_avoidance_argument,
+    add_executor_arguments,
+    add_max_ticks_argument,
+    add_workers_argument,
+    executor_from_args,
+)
+from graspsim.cli.parser import OneLineParser, non_negative_int, output_path, positive_int
 from graspsim.files import write_atomically
 
 LAWS_COMPARED = ("force", "switching", "approx_null_space", "null_space")

@@ -38,7 +38,7 @@ from controllers import (
     simulate,
 )
 from controllers.simulate import TOL, Trajectory
-from experiments.cli import OneLineParser, law_argument
+from graspsim.cli.parser import OneLineParser, law_argument
 
 SURFACES: dict[str, Surface] = {
     "ellipsoid 0.6×0.8×1": Ellipsoid((0.6, 0.8, 1.0)),

@@ -21,17 +21,10 @@ from dataclasses import asdict, replace
 
 import numpy as np
 
-from experiments.cli import (
-    OneLineParser,
-    add_avoidance_argument,
-    add_config_arguments,
-    add_max_ticks_argument,
-    add_workers_argument,
-    config_from_args,
-    non_negative_int,
-    positive_int,
-)
 from graspsim.batch.experiment import trial_seed
+from graspsim.cli.config_flags import add_config_arguments, config_from_args
+from graspsim.cli.flags import add_avoidance_argument, add_max_ticks_argument, add_workers_argument
+from graspsim.cli.parser import OneLineParser, non_negative_int, positive_int
 from graspsim.contact_quality import ContactQuality, contact_quality
 from graspsim.trial import TrialConfig, run_trial
 from graspsim.trial.robot import scene_for

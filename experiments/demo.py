@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from experiments.cli import OneLineParser, object_name, output_path, positive_float
+from graspsim.cli.parser import OneLineParser, object_name, output_path, positive_float
 from graspsim.files import write_with
 from graspsim.kinematics import RobotKinematics
 from graspsim.load_cells import FingertipLoadCells

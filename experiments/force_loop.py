@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.cli import OneLineParser, non_negative_int, output_path
 from graspsim import force_plant as fp
+from graspsim.cli.parser import OneLineParser, non_negative_int, output_path
 from graspsim.files import write_with
 
 

@@ -17,11 +17,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from experiments.batch_cli import add_batch_arguments, report
-from experiments.cli import OneLineParser, config_from_args, executor_from_args, object_name
 from graspsim.batch.experiment import SEED_STRIDE, Experiment
 from graspsim.batch.records import BatchError
 from graspsim.batch.runs import run_batch
+from graspsim.cli.batch_command import add_batch_arguments, report
+from graspsim.cli.config_flags import config_from_args
+from graspsim.cli.flags import executor_from_args
+from graspsim.cli.parser import OneLineParser, object_name
 from graspsim.model_files import SHIPPED_OBJECTS
 from graspsim.user_objects import is_object_path
 

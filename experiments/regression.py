@@ -34,15 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.cli import (
-    OneLineParser,
-    add_config_arguments,
-    add_executor_arguments,
-    add_workers_argument,
-    executor_from_args,
-    output_path,
-    positive_int,
-)
 from graspsim.batch.records import BatchError
 from graspsim.batch.references import (
     REFERENCE_TRIALS,
@@ -60,6 +51,9 @@ from graspsim.batch.regression_checks import (
     differing_seeds,
     paired_tick_shift,
 )
+from graspsim.cli.config_flags import add_config_arguments
+from graspsim.cli.flags import add_executor_arguments, add_workers_argument, executor_from_args
+from graspsim.cli.parser import OneLineParser, output_path, positive_int
 from graspsim.files import write_json
 from graspsim.fingerprint import platform_fingerprint
 from graspsim.trial import TrialConfig

@@ -57,8 +57,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from experiments.cli import OneLineParser, config_fields, output_path
 from graspsim.batch.records import RECORDS, BatchError, read_records
+from graspsim.batch.settings import config_fields
+from graspsim.cli.parser import OneLineParser, output_path
 from graspsim.files import write_with
 from graspsim.ground_truth import OBJECT_MOTION_FIELDS
 from graspsim.robot_index import FINGERS

@@ -53,22 +53,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controllers import LAW_SPECS
-from experiments.cli import (
-    OneLineParser,
+from graspsim.batch.experiment import DEFAULT_LAW, Experiment
+from graspsim.batch.pool import TrialRunner
+from graspsim.batch.records import BatchError
+from graspsim.batch.runs import run_batch
+from graspsim.cli.flags import (
     add_avoidance_argument,
     add_executor_arguments,
     add_law_argument,
     add_max_ticks_argument,
     add_workers_argument,
     executor_from_args,
-    non_negative_int,
-    output_path,
-    positive_int,
 )
-from graspsim.batch.experiment import DEFAULT_LAW, Experiment
-from graspsim.batch.pool import TrialRunner
-from graspsim.batch.records import BatchError
-from graspsim.batch.runs import run_batch
+from graspsim.cli.parser import OneLineParser, non_negative_int, output_path, positive_int
 from graspsim.files import write_atomically, write_with
 from graspsim.trial import TrialConfig
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from experiments.cli import OneLineParser, output_path, positive_int
+from graspsim.cli.parser import OneLineParser, output_path, positive_int
 from graspsim.media.snapshots import CONTACT_SHEET, SnapshotError, write_contact_sheet
 
 

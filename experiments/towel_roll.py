@@ -7,17 +7,18 @@
 Writes OUT/trials.jsonl, OUT/summary.json and the figures OUT/orientation.png and
 OUT/residuals.png (OUT defaults to out/towel_roll_2 or out/towel_roll_3); see graspsim.batch.runs.
 Any TrialConfig field can be set with ``--set NAME=VALUE`` or ``--config FILE.toml`` (see
-experiments.cli); OUT/run.json records the configuration the run used.
+graspsim.cli.config_flags); OUT/run.json records the configuration the run used.
 """
 
 from __future__ import annotations
 
 import sys
 
-from experiments.batch_cli import add_batch_arguments, run_cli
-from experiments.cli import OneLineParser, StoreExplicit, config_from_args
 from graspsim.batch.experiment import Experiment
 from graspsim.batch.experiment import experiment_name as name_of
+from graspsim.cli.batch_command import add_batch_arguments, run_cli
+from graspsim.cli.config_flags import StoreExplicit, config_from_args
+from graspsim.cli.parser import OneLineParser
 
 #: The paper ran 58 two-contact trials (Fig. 4); it does not give the count for three contacts
 #: (Fig. 6), so we run 40.

@@ -7,7 +7,8 @@
 Prints the outcome, controller ticks, initial and final hand orientation and the final
 residuals (ground truth, eqs. 1-2), writes the record as JSON with ``--out`` and a rerun trace
 with ``--rerun`` (open it with ``rerun trace.rrd``). Every TrialConfig field can be set with
-``--set NAME=VALUE`` or a TOML ``--config`` file (see :mod:`experiments.cli` for the precedence).
+``--set NAME=VALUE`` or a TOML ``--config`` file (see :mod:`graspsim.cli.config_flags` for the
+precedence).
 
 ``--from OUT`` re-runs a trial of a finished batch: the configuration is OUT/run.json's (no
 configuration flag may be given with it), the seed must be one of OUT/trials.jsonl, and the new
@@ -44,16 +45,11 @@ if __name__ == "__main__":  # Ctrl-C while the modules load: one line, no traceb
 
 import numpy as np
 
-from experiments.cli import (
-    OneLineParser,
-    add_trial_arguments,
-    config_fields,
-    config_from_args,
-    field_value,
-    given_flags,
-    output_path,
-)
 from graspsim.batch.records import RECORDS, BatchError, finite, read_records
+from graspsim.batch.settings import config_fields, field_value
+from graspsim.cli.config_flags import config_from_args, given_flags
+from graspsim.cli.flags import add_trial_arguments
+from graspsim.cli.parser import OneLineParser, output_path
 from graspsim.files import write_atomically
 from graspsim.trial import TrialConfig, TrialRecord, run_trial
 

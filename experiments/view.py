@@ -40,12 +40,9 @@ from typing import Any
 
 import mujoco
 
-from experiments.cli import (
-    OneLineParser,
-    add_trial_arguments,
-    config_from_args,
-    positive_float,
-)
+from graspsim.cli.config_flags import config_from_args
+from graspsim.cli.flags import add_trial_arguments
+from graspsim.cli.parser import OneLineParser, positive_float
 from graspsim.render import Arrows, add_arrows, free_camera
 from graspsim.trial import Tick, TrialObserver, TrialRecord, run_trial
 

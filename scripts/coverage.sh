@@ -8,8 +8,8 @@
 # subprocesses and its batches' worker processes measured too, one data file per process in
 # out/coverage/, combined here. Prints the report per file, then one line per group:
 #   core         graspsim/ + controllers/ without the batch and media library
-#   library      the batch and media library (graspsim/batch, graspsim/media, files, recording,
-#                render) and the commands (experiments/)
+#   library      the batch, command-line and media library (graspsim/batch, graspsim/cli,
+#                graspsim/media, files, recording, render) and the commands (experiments/)
 # and writes out/coverage/html/. Exits with the suite's status (the report is printed anyway).
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -25,7 +25,7 @@ status=$?
 python -m coverage combine -q || exit 1
 rm -f "$out"/.coverage.*
 
-library="graspsim/batch/*,graspsim/media/*,graspsim/files.py,graspsim/recording.py"
+library="graspsim/batch/*,graspsim/cli/*,graspsim/media/*,graspsim/files.py,graspsim/recording.py"
 library="$library,graspsim/render.py"
 python -m coverage report --skip-covered
 python -m coverage html -q -d "$out/html"

@@ -11,10 +11,12 @@ from dataclasses import MISSING, fields
 
 import pytest
 
-import experiments.cli as cli
+import graspsim.batch.settings as cli
 from experiments import bottles, towel_roll
 from experiments import trial as trial_command
-from experiments.cli import OneLineParser, add_config_arguments, config_fields, config_from_args
+from graspsim.batch.settings import config_fields
+from graspsim.cli.config_flags import add_config_arguments, config_from_args
+from graspsim.cli.parser import OneLineParser
 from graspsim.trial import TrialConfig
 
 

@@ -164,7 +164,7 @@ def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_the_module_graph_has_no_cycle():
     graph = import_graph(ROOT, PROJECT)
-    assert {"graspsim.trial.run", "experiments.cli", "controllers"} <= set(graph)
+    assert {"graspsim.trial.run", "graspsim.cli.flags", "controllers"} <= set(graph)
     cycles = [" -> ".join(cycle) for cycle in import_cycles(graph)]
     assert not cycles, cycles
 

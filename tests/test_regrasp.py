@@ -11,11 +11,13 @@ import numpy as np
 import pytest
 
 import graspsim.trial.run as run_module
-from experiments.cli import OneLineParser, add_trial_arguments, config_from_args
 from experiments.results import load, load_attempts
 from graspsim.batch.experiment import Experiment, experiment_name
 from graspsim.batch.figures import orientation_plot
 from graspsim.batch.summary import summarise
+from graspsim.cli.config_flags import config_from_args
+from graspsim.cli.flags import add_trial_arguments
+from graspsim.cli.parser import OneLineParser
 from graspsim.scene import Scene
 from graspsim.trial import TrialConfig, TrialObserver, run_trial
 from graspsim.trial.regrasp import MIN_APPROACH_CHANGE, face_of

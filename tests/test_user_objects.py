@@ -242,7 +242,7 @@ def test_an_mjcf_body_is_an_object_with_its_frame_where_it_is(tmp_path):
 
 
 def test_a_toml_object_table_and_set_object_keys(tmp_path, capsys):
-    from experiments.cli import config_assignment, config_file
+    from graspsim.cli.config_flags import config_assignment, config_file
 
     mesh = _cylinder_file(tmp_path)
     toml = tmp_path / "run.toml"

@@ -1,4 +1,6 @@
-"""The command line every batch command shares: flags, the run, the terminal report."""
+"""A batch command's command line: the flags every batch command shares
+(:func:`add_batch_arguments`), the run (:func:`run_cli`: errors as one line and exit code 2,
+Ctrl-C as one line and 130) and its terminal report (:func:`report`)."""
 
 from __future__ import annotations
 
@@ -9,10 +11,12 @@ import shlex
 import sys
 from pathlib import Path
 
-from experiments.cli import (
-    OneLineParser,
+from graspsim.batch.experiment import DEFAULT_LAW, SEED_STRIDE, Experiment
+from graspsim.batch.records import RECORDS, BatchError
+from graspsim.batch.runs import run_batch
+from graspsim.cli.config_flags import add_config_arguments
+from graspsim.cli.flags import (
     add_avoidance_argument,
-    add_config_arguments,
     add_curvature_argument,
     add_executor_arguments,
     add_law_argument,
@@ -20,15 +24,10 @@ from experiments.cli import (
     add_regrasps_argument,
     add_workers_argument,
     executor_from_args,
-    non_negative_int,
-    output_path,
-    positive_int,
 )
-from graspsim.batch.experiment import DEFAULT_LAW, SEED_STRIDE, Experiment
-from graspsim.batch.records import RECORDS, BatchError
-from graspsim.batch.runs import run_batch
+from graspsim.cli.parser import OneLineParser, non_negative_int, output_path, positive_int
 
-#: How a run's default output folder is named (graspsim.batch.summary.experiment_name).
+#: How a run's default output folder is named (graspsim.batch.experiment.experiment_name).
 OUT_SUFFIXES = (
     "_<law> for another law, _free with --free-object, _no_avoidance appended; --set and "
     "--config do not change it: give such a run its own --out"
