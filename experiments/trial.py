@@ -43,19 +43,14 @@ def _interrupted_while_loading(signum, frame) -> None:
 if __name__ == "__main__":  # Ctrl-C while the modules load: one line, no traceback
     signal.signal(signal.SIGINT, _interrupted_while_loading)
 
-import numpy as np
-
-from graspsim.batch.records import RECORDS, BatchError, finite, read_records
-from graspsim.batch.settings import config_fields, field_value
+from graspsim.batch.records import RECORDS
+from graspsim.batch.reproduce import differences, json_record, read_run, unmatched
 from graspsim.cli.config_flags import config_from_args, given_flags
 from graspsim.cli.flags import add_trial_arguments
+from graspsim.cli.one_trial import report, settings, unwritable
 from graspsim.cli.parser import OneLineParser, output_path
 from graspsim.files import write_atomically
 from graspsim.trial import TrialConfig, TrialRecord, run_trial
-
-#: Record fields a re-run is not expected to reproduce: the wall time, and what the batch adds
-#: about its trace file.
-NOT_COMPARED = ("wall_s", "trace", "trace_error", "snapshot_error")
 
 
 def build_parser() -> OneLineParser:
@@ -89,83 +84,98 @@ def build_parser() -> OneLineParser:
 
 
 def _writable(path: Path | None, parser: OneLineParser) -> None:
-    """Refuse, before the trial runs, an output that cannot be written or would overwrite a file
-    (nothing is created here: an interrupted trial leaves no empty file behind)."""
-    if path is None:
-        return
-    if not str(path) or path.is_dir():
-        parser.error(f"{path or repr('')} is a folder, not a file")
-    if path.exists():
-        parser.error(f"{path} exists: remove it or choose another name (it is not overwritten)")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        parser.error(f"folder {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        parser.error(f"cannot write in folder {parent}")
-
-
-def _configuration_flags(args) -> list[str]:
-    """The configuration flags given on the command line (refused with ``--from``)."""
-    given = [flag for flag, _ in given_flags(args).values()]
-    if args.set:
-        given.append("--set")
-    if args.config is not None:
-        given.append("--config")
-    return given
+    """Refuse, before the trial runs, an output that cannot be written or would overwrite a
+    file."""
+    if path is not None and (problem := unwritable(path)) is not None:
+        parser.error(problem)
 
 
 def _from_run(parser: OneLineParser, args) -> tuple[TrialConfig, dict, list[str]]:
     """The configuration of run ``args.from_run``, the stored record of ``args.seed`` and the
-    fields its run.json does not name (their defaults are used)."""
+    fields its run.json does not name; no configuration flag may come with it."""
     out = args.from_run
-    given = _configuration_flags(args)
+    given = [flag for flag, _ in given_flags(args).values()]
+    given += ["--set"] * bool(args.set) + ["--config"] * (args.config is not None)
     if given:
         parser.error(
             f"--from takes the configuration of {out / 'run.json'}: drop {', '.join(given)}"
         )
-    run_path, records_path = out / "run.json", out / RECORDS
-    if not out.is_dir():
-        parser.error(f"--from {out}: not a folder")
     try:
-        stored = json.loads(run_path.read_text())["config"]
-        if not isinstance(stored, dict):
-            raise TypeError
-    except FileNotFoundError:
-        parser.error(f"--from {out}: it has no run.json (not a batch run folder)")
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
-        parser.error(f"--from {out}: {run_path} is unreadable or has no configuration")
+        return read_run(out, args.seed)
+    except ValueError as error:
+        parser.error(f"--from {out}: {error}")
+
+
+def _video(parser: OneLineParser, args) -> tuple[Path | None, tuple[type[Exception], ...]]:
+    """The video file of ``--video`` (a GIF beside it without ffmpeg), checked, and the errors
+    that making it can raise; (None, ()) without ``--video``."""
+    if args.video is None:
+        return None, ()
+    from graspsim.media.snapshots import SnapshotError
+    from graspsim.media.video import video_path
+    from graspsim.render import RenderError
+
     try:
-        values = {name: field_value(name, value) for name, value in stored.items()}
-        config = TrialConfig(**values)
-    except (TypeError, ValueError) as error:
-        parser.error(f"--from {out}: {run_path}: {error}")
-    missing = [name for name in config_fields() if name not in stored]
-    try:
-        records = {record["seed"]: record for record in read_records(records_path)}
-    except BatchError as error:
-        parser.error(f"--from {out}: {str(error).split('; refusing')[0]}")
-    if args.seed not in records:
-        held = f"{len(records)} seeds, {min(records)}..{max(records)}" if records else "none"
-        parser.error(f"--from {out}: seed {args.seed} is not in {records_path} ({held})")
-    return config, records[args.seed], missing
+        video = video_path(args.video)
+    except SnapshotError as error:
+        parser.error(f"--video: {error}")
+    _writable(video, parser)
+    return video, (SnapshotError, RenderError)
 
 
-def differences(new: dict, stored: dict) -> list[str]:
-    """The record fields (but :data:`NOT_COMPARED`) that both JSON records hold and in which
-    they differ."""
-    keys = (set(new) & set(stored)) - set(NOT_COMPARED)
-    return sorted(key for key in keys if new[key] != stored[key])
+def _run(config: TrialConfig, args, video: Path | None, written: list[str]) -> TrialRecord:
+    """The trial, then the files asked for (each whole or not at all), named in ``written``."""
+    observers = []
+    if video is not None:
+        from graspsim.render import VideoObserver
+
+        observers.append(VideoObserver())
+    record = run_trial(config, args.seed, observers)
+    if args.out:
+        text = json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n"
+        write_atomically(args.out, text)
+        written.append(f"record: {args.out}")
+    if args.rerun:
+        from graspsim.recording import write_trace
+
+        write_trace(record, config, args.rerun)
+        written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
+    if video is not None:
+        from graspsim.media.video import write_trial_video
+
+        made = write_trial_video(observers[0], json_record(record), video, config.control_hz)
+        written.append(
+            "video: none (the trial stopped before control)"
+            if made is None
+            else f"video: {made}" + ("" if made == args.video else " (no ffmpeg: a GIF)")
+        )
+    return record
 
 
-def unmatched(new: dict, stored: dict) -> list[str]:
-    """The record fields (but :data:`NOT_COMPARED`) only one of the records holds (a field the
-    code added or dropped since the run): they cannot be compared."""
-    return sorted((set(new) ^ set(stored)) - set(NOT_COMPARED))
-
-
-def _json_record(record: TrialRecord) -> dict:
-    """The record as ``trials.jsonl`` holds it (non-finite numbers as null, tuples as lists)."""
-    return json.loads(json.dumps(finite(record.to_json(with_history=True)), allow_nan=False))
+def _checked(
+    record: TrialRecord, stored: dict, missing: list[str], args, written: list[str]
+) -> tuple[list[str], str | None]:
+    """The lines of the re-run's comparison with its stored record and the error line of a
+    mismatch (None when it matches)."""
+    lines = []
+    new = json_record(record)
+    changed = differences(new, stored)
+    source = f"{args.from_run / RECORDS}"
+    mismatch = None
+    if changed:
+        mismatch = (
+            f"error: the re-run of seed {args.seed} does not reproduce its record in {source}"
+            f" ({', '.join(changed)} differ; stored outcome {stored.get('outcome')}, "
+            f"{stored.get('ticks')} ticks)"
+            + ("; the files written show the re-run" if written else "")
+        )
+    else:
+        lines.append(f"matches the stored record of seed {args.seed} in {source}")
+    if only_one := unmatched(new, stored):
+        lines.append(f"note: not compared (in one record only): {', '.join(only_one)}")
+    if missing:
+        lines.append(f"note: run.json names no {', '.join(missing)}: defaults used")
+    return lines, mismatch
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -175,53 +185,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     _writable(args.out, parser)
     _writable(args.rerun, parser)
-    video = None
-    video_errors: tuple[type[Exception], ...] = ()
-    if args.video is not None:
-        from graspsim.media.snapshots import SnapshotError
-        from graspsim.media.video import video_path
-        from graspsim.render import RenderError
-
-        video_errors = (SnapshotError, RenderError)
-
-        try:
-            video = video_path(args.video)
-        except SnapshotError as error:
-            parser.error(f"--video: {error}")
-        _writable(video, parser)
-    stored = None
+    video, video_errors = _video(parser, args)
+    stored, missing = None, []
     if args.from_run is not None:
         config, stored, missing = _from_run(parser, args)
     else:
         config = config_from_args(parser, args)
-        missing = []
-    written = []
-    try:
-        observers = []
-        if video is not None:
-            from graspsim.render import VideoObserver
-
-            observers.append(VideoObserver())
-        record = run_trial(config, args.seed, observers)
-        # The files first, then the report: a closed pipe on stdout must not lose them.
-        if args.out:
-            text = json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n"
-            write_atomically(args.out, text)
-            written.append(f"record: {args.out}")
-        if args.rerun:
-            from graspsim.recording import write_trace
-
-            write_trace(record, config, args.rerun)
-            written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
-        if video is not None:
-            from graspsim.media.video import write_trial_video
-
-            made = write_trial_video(observers[0], _json_record(record), video, config.control_hz)
-            written.append(
-                "video: none (the trial stopped before control)"
-                if made is None
-                else f"video: {made}" + ("" if made == args.video else " (no ffmpeg: a GIF)")
-            )
+    written: list[str] = []
+    try:  # the files first, then the report: a closed pipe on stdout must not lose them
+        record = _run(config, args, video, written)
     except KeyboardInterrupt:  # every file is written whole or not at all (graspsim.files)
         kept = "; ".join(written) if written else "nothing"
         print(f"\ninterrupted: {kept} written", file=sys.stderr)
@@ -230,28 +202,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"cannot write {error.filename or 'the output'}: {error.strerror or error}")
     except video_errors as error:
         parser.error(f"--video: {error}")
-    lines = [_report(record)]
-    if settings := _settings(config):
-        lines.append(f"settings (not the defaults): {settings}")
+    lines = [report(record)]
+    if changed := settings(config):
+        lines.append(f"settings (not the defaults): {changed}")
     lines.extend(written)
     mismatch = None
     if stored is not None:
-        new = _json_record(record)
-        changed = differences(new, stored)
-        source = f"{args.from_run / RECORDS}"
-        if changed:
-            mismatch = (
-                f"error: the re-run of seed {args.seed} does not reproduce its record in {source}"
-                f" ({', '.join(changed)} differ; stored outcome {stored.get('outcome')}, "
-                f"{stored.get('ticks')} ticks)"
-                + ("; the files written show the re-run" if written else "")
-            )
-        else:
-            lines.append(f"matches the stored record of seed {args.seed} in {source}")
-        if only_one := unmatched(new, stored):
-            lines.append(f"note: not compared (in one record only): {', '.join(only_one)}")
-        if missing:
-            lines.append(f"note: run.json names no {', '.join(missing)}: defaults used")
+        checked, mismatch = _checked(record, stored, missing, args, written)
+        lines.extend(checked)
     try:
         print("\n".join(lines))
         sys.stdout.flush()
@@ -261,51 +219,6 @@ def main(argv: list[str] | None = None) -> int:
         print(mismatch, file=sys.stderr)
         return 1
     return 0
-
-
-def _settings(config: TrialConfig) -> str:
-    """The fields of ``config`` that differ from TrialConfig's defaults (object, contacts and
-    law are in the report's first line)."""
-    default = TrialConfig()
-    shown = ("object", "contacts", "law")
-    changed = [
-        f"{name}={getattr(config, name)!r}"
-        for name in config_fields()
-        if name not in shown and getattr(config, name) != getattr(default, name)
-    ]
-    return ", ".join(changed)
-
-
-def _report(record) -> str:
-    """The lines printed about a finished trial."""
-    lines = [
-        f"{record.object} contacts={record.contacts} law={record.law}"
-        f"{' (oracle curvature)' if record.oracle_curvature else ''} seed={record.seed}: "
-        f"{record.outcome}{f' ({record.reason})' if record.reason else ''}"
-        f" after {record.ticks} ticks",
-        f"orientation {record.orientation_initial:.3f} -> {record.orientation_final:.3f} rad; "
-        f"eps_f {record.eps_f_final:.3g}, eps_m {record.eps_m_final:.3g} (ground truth); "
-        f"wall {record.wall_s:.2f} s",
-    ]
-    for number, attempt in enumerate(record.attempts, start=1):
-        start, end = attempt["orientation_initial"], attempt["orientation_final"]
-        lines.append(
-            f"attempt {number}: {attempt['outcome']} after {attempt['ticks']} ticks, "
-            f"orientation {start:.3f} -> {end:.3f} rad"
-            + (f", after {attempt['transit_ticks']} ticks of regrasp" if number > 1 else "")
-            + (f"; avoided {attempt['avoided']}" if attempt.get("avoided") else "")
-        )
-    if record.lift is not None:
-        lift = record.lift
-        epsilon = "n/a" if record.epsilon is None else f"{record.epsilon:.3g}"
-        if lift["slip_m"] is None:
-            outcome = f"NOT held ({lift.get('reason', 'lift test failed')})"
-        else:
-            held = "held" if lift["held"] else "NOT held"
-            slip = f"{lift['slip_m'] * 1000:.1f} mm, {np.degrees(lift['slip_rad']):.1f} deg"
-            outcome = f"{held} (slip {slip})"
-        lines.append(f"validation: Ferrari-Canny epsilon {epsilon}; lift {outcome}")
-    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from experiments import batch, bottles, compare, towel_roll
+from graspsim.batch import comparison
 from graspsim.batch import records as record_files
 from graspsim.batch.experiment import Experiment
 from graspsim.batch.records import read_records
@@ -410,9 +411,9 @@ def test_compare_table_mentions_unsupported_null_space():
             )
         ],
     )
-    row = compare.row("towel_roll_2", "null_space", summary)
+    row = comparison.row("towel_roll_2", "null_space", summary)
     assert "no shape operators" in row["note"]
-    table = compare.markdown([row], 1, 0)
+    table = comparison.markdown([row], 1, 0)
     assert "oracle curvature" in table and "unstable 1" in table
 
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import graspsim.trial.run as run_module
-from experiments.results import load, load_attempts
 from graspsim.batch.experiment import Experiment, experiment_name
 from graspsim.batch.figures import orientation_plot
+from graspsim.batch.results import load, load_attempts
 from graspsim.batch.summary import summarise
 from graspsim.cli.config_flags import config_from_args
 from graspsim.cli.flags import add_trial_arguments

@@ -23,6 +23,7 @@ from graspsim import render
 from graspsim.batch.records import finite
 from graspsim.media import snapshots
 from graspsim.media import video as videos
+from graspsim.media import viewer as media_viewer
 from graspsim.scene import SceneConfig, build_scene
 from graspsim.trial import TrialConfig, TrialObserver, run_trial
 
@@ -333,7 +334,7 @@ def test_viewer_draws_the_sensed_normals_each_tick():
         viewers.append(_FakeViewer(model, open_for=10**6))
         return viewers[-1]
 
-    observer, active = view.ViewerObserver(speed=1000, launch=launch), _ActiveCounts()
+    observer, active = media_viewer.ViewerObserver(speed=1000, launch=launch), _ActiveCounts()
     run_trial(CONFIG, SEED, [observer, active])
     (viewer,) = viewers
     assert viewer.cam.type == mujoco.mjtCamera.mjCAMERA_FREE and viewer.cam.distance > 0

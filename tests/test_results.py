@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from experiments import results, towel_roll
-from experiments.results import ResultsError, load, load_history
+from graspsim.batch.results import ResultsError, load, load_history
 from graspsim.trial import TrialConfig
 
 LIFT = {"held": True, "slip_m": 0.004, "slip_rad": 0.02, "lifted_m": 0.1}

@@ -1,5 +1,6 @@
-"""The robustness sweep (experiments/robustness.py) and the perturbations it sets
-(TrialConfig noise_scale, bias_drift, dropout, friction, object_scale, mass_scale)."""
+"""The robustness sweep (graspsim/batch/sweep.py, the command experiments/robustness.py) and the
+perturbations it sets (TrialConfig noise_scale, bias_drift, dropout, friction, object_scale,
+mass_scale)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from experiments import robustness
+from experiments import robustness as robustness_command
+from graspsim.batch import sweep as robustness
 from graspsim.contact_sensing import ContactSensor
 from graspsim.load_cell_noise import LoadCellNoise, PerturbedLoadCellNoise
 from graspsim.load_cells import raw_readings
@@ -254,7 +256,7 @@ def test_reduced_sweep_writes_the_table_and_the_figure(tmp_path, capsys) -> None
     out = tmp_path / "robustness"
     argv = ["--factors", "friction", "--contacts", "2", "--trials", "2", "--max-ticks", "3"]
     argv += ["--workers", "2", "--out", str(out), "--quiet"]
-    assert robustness.main(argv) == 0
+    assert robustness_command.main(argv) == 0
     rows = json.loads((out / "robustness.json").read_text())
     with open(out / "robustness.csv") as handle:
         table = list(csv.DictReader(handle))
@@ -283,10 +285,10 @@ def test_reduced_sweep_writes_the_table_and_the_figure(tmp_path, capsys) -> None
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and figure.stat().st_size > 10_000
     capsys.readouterr()
     # Resuming runs nothing and writes the same table; a second plain run is refused.
-    assert robustness.main([*argv, "--resume"]) == 0
+    assert robustness_command.main([*argv, "--resume"]) == 0
     assert json.loads((out / "robustness.json").read_text()) == rows
     with pytest.raises(SystemExit) as stop:
-        robustness.main(argv)
+        robustness_command.main(argv)
     assert stop.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
@@ -297,6 +299,6 @@ def test_reduced_sweep_writes_the_table_and_the_figure(tmp_path, capsys) -> None
 )
 def test_bad_input_is_one_error_line(argv, capsys) -> None:
     with pytest.raises(SystemExit) as stop:
-        robustness.main(argv)
+        robustness_command.main(argv)
     assert stop.value.code == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -16,7 +16,7 @@ import pytest
 
 from experiments import demo, towel_roll
 from experiments import trial as trial_command
-from experiments.trial import NOT_COMPARED, differences, unmatched
+from graspsim.batch.reproduce import NOT_COMPARED, differences, unmatched
 
 
 @pytest.fixture(scope="module")

@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 
 from experiments import view
+from graspsim.media import viewer as media_viewer
 from graspsim.trial import TrialConfig, run_trial
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -332,7 +333,7 @@ class _SlowTexts:
 def test_the_corner_text_does_not_hold_up_the_ticks():
     """(No display.) A tick leaves its text and goes on; the thread shows the newest one."""
     handle = _SlowTexts(frame_s=0.1)
-    texts = view._CornerText(handle)
+    texts = media_viewer._CornerText(handle)
     started = time.monotonic()
     for index in range(1, 51):
         texts.show("tick", str(index))

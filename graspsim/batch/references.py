@@ -1,5 +1,5 @@
-"""The regression references of ``tests/test_experiments_regression.py`` and the reduced runs
-they are compared with.
+"""The regression references of ``tests/test_experiments_regression.py``, the reduced runs they
+are compared with and the report of ``python -m experiments.regression`` (:func:`check_suite`).
 
 A reference is a run of :data:`REFERENCE_TRIALS` seeds (0, 1, ...) of each experiment of
 :data:`REGRESSION_EXPERIMENTS`, kept per seed (outcome, ticks, initial and final orientation) with
@@ -14,12 +14,20 @@ reference's. Regenerate after a deliberate change of the trial, from a checkout:
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 from graspsim.batch.experiment import Experiment
 from graspsim.batch.pool import TrialRunner
 from graspsim.batch.records import RECORDS, latest, read_records
-from graspsim.batch.regression_checks import CheckResult, check_run
+from graspsim.batch.regression_checks import (
+    ALPHA,
+    CheckResult,
+    check_run,
+    converged_pairs,
+    differing_seeds,
+    paired_tick_shift,
+)
 from graspsim.batch.runs import run_batch
 from graspsim.batch.summary import TARGET_ORIENTATION
 from graspsim.files import write_json
@@ -139,3 +147,88 @@ def regenerate(
             write_json(path, reference_of(summary, read_records(out / RECORDS)))
             written.append(path)
     return written
+
+
+# -- the regression's report ---------------------------------------------------------------------
+
+
+def check_experiment(
+    name: str,
+    out: Path,
+    workers: int,
+    executor: TrialRunner | None = None,
+    trials: int = REGRESSION_TRIALS,
+    seed: int = 0,
+    config: TrialConfig | None = None,
+) -> dict:
+    """Run and check one experiment's reduced run; the report's entry for it."""
+    reference = load_reference(name)
+    _, records = run_reduced(name, out / name, workers, executor, trials, seed, config)
+    results = checks(name, records, reference)
+    same_platform = reference.get("platform", {}).get("id") == platform_fingerprint()["id"]
+    # The exact comparison means something for the reference's own seeds and configuration.
+    exact = seed == 0 and (config is None or config == REGRESSION_EXPERIMENTS[name])
+    differing = differing_seeds(reference["trials"], records) if exact else []
+    return {
+        "experiment": name,
+        "trials": len(records),
+        "checks": [r.to_json() for r in results],
+        "fired": [r.name for r in results if r.fired],
+        "same_platform": same_platform,
+        "differing_seeds": differing,
+        "tick_pairs": converged_pairs(reference["trials"], records) if seed == 0 else [],
+    }
+
+
+def tick_shift(entries: list[dict], echo: Callable[[str], None] = print) -> dict:
+    """The suite's paired tick-count check over the entries' converged seeds (its line to
+    ``echo``)."""
+    pairs = [tuple(pair) for entry in entries for pair in entry["tick_pairs"]]
+    higher, lower, p_value = paired_tick_shift(pairs)
+    fired = p_value < ALPHA
+    verdict = "FIRED" if fired else "ok"
+    echo(
+        f"{'paired ticks (suite)':<30} {verdict}  ({higher} slower, {lower} faster of "
+        f"{len(pairs)} seeds converged in both; p={p_value:.3g})"
+    )
+    return {
+        "pairs": len(pairs),
+        "higher": higher,
+        "lower": lower,
+        "p_value": p_value,
+        "fired": fired,
+    }
+
+
+def entry_lines(entry: dict) -> list[str]:
+    """An experiment's entry of the report as the command prints it."""
+    cells = ", ".join(f"{c['check']} p={c['p_value']:.3g}" for c in entry["checks"])
+    verdict = "FIRED: " + ", ".join(entry["fired"]) if entry["fired"] else "ok"
+    lines = [f"{entry['experiment']:<30} {verdict}  ({cells})"]
+    if entry["differing_seeds"]:
+        kind = "FAIL" if entry["same_platform"] else "information (another platform)"
+        lines.append(f"  seeds differing from the reference: {entry['differing_seeds']} [{kind}]")
+    return lines
+
+
+def check_suite(
+    configs: dict[str, TrialConfig],
+    out: Path,
+    workers: int,
+    executor: TrialRunner | None = None,
+    trials: int = REGRESSION_TRIALS,
+    seed: int = 0,
+    echo: Callable[[str], None] = print,
+) -> dict:
+    """Each experiment of ``configs`` (name -> its configuration) run and checked, its lines to
+    ``echo`` as it finishes, then the suite's paired tick check; the report (also written to
+    ``out/report.json``)."""
+    report = {"platform": platform_fingerprint(), "seed": seed, "experiments": []}
+    for name, config in configs.items():
+        entry = check_experiment(name, out, workers, executor, trials, seed, config)
+        for line in entry_lines(entry):
+            echo(line)
+        report["experiments"].append(entry)
+    report["paired_ticks"] = tick_shift(report["experiments"], echo)
+    write_json(out / "report.json", report)
+    return report

@@ -164,7 +164,7 @@ def _output_dir(out: Path, name: str, what: str) -> Path:
     return folder
 
 
-def _write_output(path: Path, write, log: Path) -> None:
+def _write_output(path: Path, write, log: RecordLog) -> None:
     """Write one of the run's derived files; a failure is one BatchError line that says the
     trials are safe."""
     try:
@@ -172,7 +172,7 @@ def _write_output(path: Path, write, log: Path) -> None:
     except OSError as error:
         raise BatchError(
             f"cannot write {error.filename or path}: {error.strerror or error}; the trials are "
-            f"kept in {log}: "
+            f"kept in {log.path}: "
             "fix it and run the same command with --resume to write it"
         ) from None
 
@@ -203,65 +203,37 @@ def run_batch(
         raise BatchError(f"at most {SEED_STRIDE} trials per run, not {experiment.trials}")
     out = Path(out)
     workers = workers or os.cpu_count() or 1
-    executor = executor or run_trials
-    config = experiment.config
-    planned = experiment.seeds()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise BatchError(f"cannot write in --out {out}: {error.strerror or error}") from None
-    log_path = out / RECORDS
-    with RecordLog(log_path) as log:
-        records = _prepare(out, _config_json(config), experiment.seed, resume)
-        last = latest(records)
+    with RecordLog(out / RECORDS) as log:
+        records = _prepare(out, _config_json(experiment.config), experiment.seed, resume)
         trace_dir = _output_dir(out, "traces", "traces") if rerun else None
         snapshot_dir = _output_dir(out, "snapshots", "pictures") if snapshots else None
-        todo = [seed for seed in planned if _to_run(last.get(seed), rerun, snapshot_dir)]
-        progress = Progress(
-            experiment.name, experiment.trials, experiment.trials - len(todo), not quiet
-        )
+        last = latest(records)
+        todo = [s for s in experiment.seeds() if _to_run(last.get(s), rerun, snapshot_dir)]
         start = time.perf_counter()
-
-        def keep(record: dict) -> None:
-            log.append(record)
-            records.append(record)
-            progress.add(record)
-
-        try:
-            executor(config, todo, workers, keep, trace_dir, snapshot_dir)
-        finally:
-            progress.close()
+        _run_trials(
+            experiment, todo, workers, executor, log, records, quiet, trace_dir, snapshot_dir
+        )
         wall = time.perf_counter() - start
         # The derived files, still under the log's lock (a second run cannot interleave).
         last = latest(records)
-        ordered = [last[seed] for seed in planned if seed in last]
+        ordered = [last[seed] for seed in experiment.seeds() if seed in last]
         summary = summarise(experiment, ordered)
-        _write_output(
-            out / "summary.json", lambda: write_json(out / "summary.json", summary), log_path
-        )
-        timing_path = out / "timing.json"
-        if todo or not timing_path.exists():  # a no-op resume keeps the real wall time
-            walls = [r.get("wall_s") for r in ordered]
-            timing = finite(
-                {
-                    "wall_s_this_session": wall,
-                    "trials_this_session": len(todo),
-                    "workers": workers,
-                    "trial_wall_s": stats(walls),
-                    "trial_wall_s_sum": float(np.nansum([to_number(w) for w in walls])),
-                }
-            )
-            _write_output(timing_path, lambda: write_json(timing_path, timing), log_path)
+        _write_output(out / "summary.json", lambda: write_json(out / "summary.json", summary), log)
+        _write_timing(out, ordered, len(todo), workers, wall, log)
         if figures:
             from graspsim.batch.figures import write_figures
 
             _write_output(
-                out / "orientation.png", lambda: write_figures(summary, ordered, out), log_path
+                out / "orientation.png", lambda: write_figures(summary, ordered, out), log
             )
         if snapshot_dir is not None and any(snapshot_dir.glob("seed_*_final.png")):
             from graspsim.media.snapshots import CONTACT_SHEET, write_contact_sheet
 
-            _write_output(out / CONTACT_SHEET, lambda: write_contact_sheet(out), log_path)
+            _write_output(out / CONTACT_SHEET, lambda: write_contact_sheet(out), log)
     if rerun:
         failed = [r for r in ordered if "trace_error" in r]
         if failed:
@@ -271,3 +243,52 @@ def run_batch(
                 "figures are written: fix the traces folder and run again with --resume --rerun"
             )
     return summary
+
+
+def _run_trials(
+    experiment: Experiment,
+    todo: list[int],
+    workers: int,
+    executor: TrialRunner | None,
+    log: RecordLog,
+    records: list[dict],
+    quiet: bool,
+    trace_dir: Path | None,
+    snapshot_dir: Path | None,
+) -> None:
+    """The seeds ``todo`` on ``executor`` (default the process pool), each record appended to
+    the log and to ``records`` as it comes, under a progress bar."""
+    progress = Progress(
+        experiment.name, experiment.trials, experiment.trials - len(todo), not quiet
+    )
+
+    def keep(record: dict) -> None:
+        log.append(record)
+        records.append(record)
+        progress.add(record)
+
+    try:
+        (executor or run_trials)(experiment.config, todo, workers, keep, trace_dir, snapshot_dir)
+    finally:
+        progress.close()
+
+
+def _write_timing(
+    out: Path, ordered: list[dict], ran: int, workers: int, wall: float, log: RecordLog
+) -> None:
+    """``timing.json``: the wall times of this session, when it ran trials (a no-op resume keeps
+    the real wall time) or when there is none yet."""
+    path = out / "timing.json"
+    if not ran and path.exists():
+        return
+    walls = [r.get("wall_s") for r in ordered]
+    timing = finite(
+        {
+            "wall_s_this_session": wall,
+            "trials_this_session": ran,
+            "workers": workers,
+            "trial_wall_s": stats(walls),
+            "trial_wall_s_sum": float(np.nansum([to_number(w) for w in walls])),
+        }
+    )
+    _write_output(path, lambda: write_json(path, timing), log)

@@ -8,5 +8,6 @@
   :mod:`graspsim.batch.settings`;
 - :mod:`graspsim.cli.flags`: the flags the commands share (``--law``, ``--workers``,
   ``--executor``, ``--curvature``, ..., a one-trial command's);
-- :mod:`graspsim.cli.batch_command`: a batch command's flags, the run and its terminal report.
+- :mod:`graspsim.cli.batch_command`: a batch command's flags, the run and its terminal report;
+- :mod:`graspsim.cli.one_trial`: a one-trial command's output checks and report lines.
 """

@@ -1,2 +1,2 @@
-"""Pictures of trials: per-trial snapshots and contact sheets (:mod:`graspsim.media.snapshots`)
-and videos (:mod:`graspsim.media.video`)."""
+"""Pictures of trials: per-trial snapshots and contact sheets (:mod:`graspsim.media.snapshots`),
+videos (:mod:`graspsim.media.video`) and the live viewer (:mod:`graspsim.media.viewer`)."""
