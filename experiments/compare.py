@@ -27,7 +27,7 @@ from graspsim.batch.comparison import (
     run_comparison,
 )
 from graspsim.batch.experiment import SEED_STRIDE
-from graspsim.batch.records import BatchError
+from graspsim.cli.batch_command import guarded
 from graspsim.cli.config_flags import add_config_arguments, config_from_args
 from graspsim.cli.flags import (
     add_avoidance_argument,
@@ -148,8 +148,10 @@ def main(argv: list[str] | None = None) -> int:
             "law's spec): give each law of one's own a LawSpec name of its own"
         )
     executor = executor_from_args(parser, args)
-    try:
-        table = run_comparison(
+    table = guarded(
+        parser,
+        args.out,
+        lambda: run_comparison(
             planned,
             args.out,
             args.trials,
@@ -158,16 +160,9 @@ def main(argv: list[str] | None = None) -> int:
             args.resume,
             args.quiet,
             executor,
-        )
-    except BatchError as error:
-        parser.error(str(error))
-    except OSError as error:
-        parser.error(f"cannot write in --out {args.out}: {error.strerror or error}")
-    except KeyboardInterrupt:
-        print(
-            "\ninterrupted: finished trials are kept; continue with the same command and --resume",
-            file=sys.stderr,
-        )
+        ),
+    )
+    if table is None:
         return 130
     print(table, end="")
     print(f"written: {args.out / 'compare.md'}, {args.out / 'compare.json'}")

@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 from graspsim.batch.experiment import DEFAULT_LAW
-from graspsim.batch.records import BatchError
 from graspsim.batch.sweep import FACTORS, OBJECT, plan, row_line, run_sweep
+from graspsim.cli.batch_command import guarded
 from graspsim.cli.flags import (
     add_avoidance_argument,
     add_executor_arguments,
@@ -106,10 +106,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(error))
     executor = executor_from_args(parser, args)
     start = time.perf_counter()
-    try:
-        cells = plan(args.factors, args.contacts, base)
-        rows = run_sweep(
-            cells,
+    rows = guarded(
+        parser,
+        args.out,
+        lambda: run_sweep(
+            plan(args.factors, args.contacts, base),
             args.trials,
             args.out,
             args.seed,
@@ -118,16 +119,9 @@ def main(argv: list[str] | None = None) -> int:
             args.quiet,
             args.law,
             executor=executor,
-        )
-    except BatchError as error:
-        parser.error(str(error))
-    except OSError as error:
-        parser.error(f"cannot write in --out {args.out}: {error.strerror or error}")
-    except KeyboardInterrupt:
-        print(
-            "\ninterrupted: finished trials are kept; continue with the same command and --resume",
-            file=sys.stderr,
-        )
+        ),
+    )
+    if rows is None:
         return 130
     for r in rows:
         print(row_line(r))

@@ -1,6 +1,7 @@
 """A batch command's command line: the flags every batch command shares
 (:func:`add_batch_arguments`), the run (:func:`run_cli`: errors as one line and exit code 2,
-Ctrl-C as one line and 130) and its terminal report (:func:`report`)."""
+Ctrl-C as one line and 130; :func:`guarded` for a command that runs several batches) and its
+terminal report (:func:`report`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import json
 import os
 import shlex
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 from graspsim.batch.experiment import DEFAULT_LAW, SEED_STRIDE, Experiment
 from graspsim.batch.records import RECORDS, BatchError
@@ -26,6 +29,27 @@ from graspsim.cli.flags import (
     executor_from_args,
 )
 from graspsim.cli.parser import OneLineParser, non_negative_int, output_path, positive_int
+
+T = TypeVar("T")
+
+#: What a command that runs several batches says on Ctrl-C.
+INTERRUPTED = "\ninterrupted: finished trials are kept; continue with the same command and --resume"
+
+
+def guarded(parser: OneLineParser, out: Path, run: Callable[[], T]) -> T | None:
+    """``run()``, batches into ``out``, its failures one line and exit code 2 (a BatchError as
+    it says, an OSError as "cannot write in --out OUT: ..."); on Ctrl-C :data:`INTERRUPTED` on
+    stderr and None (the command then exits 130)."""
+    try:
+        return run()
+    except BatchError as error:
+        parser.error(str(error))
+    except OSError as error:
+        parser.error(f"cannot write in --out {out}: {error.strerror or error}")
+    except KeyboardInterrupt:
+        print(INTERRUPTED, file=sys.stderr)
+        return None
+
 
 #: How a run's default output folder is named (graspsim.batch.experiment.experiment_name).
 OUT_SUFFIXES = (
