@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers import LAW_SPECS, Contacts, approx_null_space_law, force_law
+from controllers import LAW_SPECS, Contacts, Cylinder, approx_null_space_law, force_law, simulate
 from controllers.approx_null_space_law import TOP_FACE_PHASE
 from controllers.top_face import (
     PERPENDICULAR,
@@ -117,3 +117,44 @@ def test_the_mode_names_the_escape_only_when_it_is_on():
     np.testing.assert_allclose(
         approx_null_space_law(pair, top_escape=True), [[0, 0, 0], [-R, 0.01, 0]], atol=1e-15
     )
+
+
+def _top_cap_starts(seed: int, n: int, cylinder: Cylinder) -> np.ndarray:
+    """One contact on the top cap within 0.6 R of the axis, two on the upper half of the side,
+    0.6π-π apart (the towel roll's trapped starts, design.md section 11)."""
+    rng = np.random.default_rng(seed)
+    starts = np.zeros((n, 3, 3))
+    top = cylinder.height / 2
+    for b in range(n):
+        phi, gap = rng.uniform(0, 2 * np.pi), rng.uniform(0.6, 1.0) * np.pi
+        for j, azimuth in enumerate((phi, phi + gap)):
+            starts[b, j] = cylinder.side_point(rng.uniform(0.0, 0.8 * top), azimuth)
+        rho, azimuth = rng.uniform(0, 0.6 * cylinder.top_radius), rng.uniform(0, 2 * np.pi)
+        starts[b, 2] = [rho * np.cos(azimuth), rho * np.sin(azimuth), top]
+    return starts
+
+
+def _plane_angle(positions: np.ndarray) -> np.ndarray:
+    """The angle of the contact plane's normal to the axis (the paper's orientation)."""
+    normal = np.cross(positions[:, 1] - positions[:, 0], positions[:, 2] - positions[:, 0])
+    return np.arccos(np.abs(normal[:, 2]) / np.linalg.norm(normal, axis=-1))
+
+
+def test_on_a_cylinder_the_escape_ends_at_the_top_grasp_and_eq25_lengthwise():
+    """12 starts on a seed not in design.md's table, where of 24 starts per seed eq. 5' reached the
+    top grasp in 88-92 % (8000 steps) and eq. 25 the lengthwise grasp, small residuals, in
+    96-100 % (3000 steps). The margins: at p = 0.88 the chance of 7 or fewer top grasps in 12 is
+    0.9 %, at p = 0.96 that of 8 or fewer lengthwise ones 0.1 %."""
+    cylinder = Cylinder(0.035, 0.11)
+    starts = _top_cap_starts(3, 12, cylinder)
+    for params, want_top, steps in (({"top_escape": True}, True, 8000), ({}, False, 3000)):
+        run = simulate(cylinder, starts, approx_null_space_law, steps=steps, params=params)
+        final = run.final_contacts().positions
+        small = (run.eps_f[-1] < 1e-3) & (run.eps_m[-1] < 1e-3)
+        angle = _plane_angle(final)
+        top_grasp = small & cylinder.on_side(final).all(axis=-1) & (angle < 0.3)
+        lengthwise = small & (angle > np.pi / 2 - 0.1)
+        if want_top:
+            assert top_grasp.sum() >= 8, (top_grasp.sum(), angle.round(2), small)
+        else:
+            assert top_grasp.sum() == 0 and lengthwise.sum() >= 9, (angle.round(2), small)
