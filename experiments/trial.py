@@ -28,7 +28,6 @@ renamed into place).
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import sys
@@ -44,13 +43,12 @@ if __name__ == "__main__":  # Ctrl-C while the modules load: one line, no traceb
     signal.signal(signal.SIGINT, _interrupted_while_loading)
 
 from graspsim.batch.records import RECORDS
-from graspsim.batch.reproduce import differences, json_record, read_run, unmatched
+from graspsim.batch.reproduce import check_lines, read_run
 from graspsim.cli.config_flags import config_from_args, given_flags
 from graspsim.cli.flags import add_trial_arguments
-from graspsim.cli.one_trial import report, settings, unwritable
+from graspsim.cli.one_trial import report, run_with_outputs, settings, unwritable
 from graspsim.cli.parser import OneLineParser, output_path
-from graspsim.files import write_atomically
-from graspsim.trial import TrialConfig, TrialRecord, run_trial
+from graspsim.trial import TrialConfig
 
 
 def build_parser() -> OneLineParser:
@@ -123,61 +121,6 @@ def _video(parser: OneLineParser, args) -> tuple[Path | None, tuple[type[Excepti
     return video, (SnapshotError, RenderError)
 
 
-def _run(config: TrialConfig, args, video: Path | None, written: list[str]) -> TrialRecord:
-    """The trial, then the files asked for (each whole or not at all), named in ``written``."""
-    observers = []
-    if video is not None:
-        from graspsim.render import VideoObserver
-
-        observers.append(VideoObserver())
-    record = run_trial(config, args.seed, observers)
-    if args.out:
-        text = json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n"
-        write_atomically(args.out, text)
-        written.append(f"record: {args.out}")
-    if args.rerun:
-        from graspsim.recording import write_trace
-
-        write_trace(record, config, args.rerun)
-        written.append(f"trace: {args.rerun}  (open with: rerun {args.rerun})")
-    if video is not None:
-        from graspsim.media.video import write_trial_video
-
-        made = write_trial_video(observers[0], json_record(record), video, config.control_hz)
-        written.append(
-            "video: none (the trial stopped before control)"
-            if made is None
-            else f"video: {made}" + ("" if made == args.video else " (no ffmpeg: a GIF)")
-        )
-    return record
-
-
-def _checked(
-    record: TrialRecord, stored: dict, missing: list[str], args, written: list[str]
-) -> tuple[list[str], str | None]:
-    """The lines of the re-run's comparison with its stored record and the error line of a
-    mismatch (None when it matches)."""
-    lines = []
-    new = json_record(record)
-    changed = differences(new, stored)
-    source = f"{args.from_run / RECORDS}"
-    mismatch = None
-    if changed:
-        mismatch = (
-            f"error: the re-run of seed {args.seed} does not reproduce its record in {source}"
-            f" ({', '.join(changed)} differ; stored outcome {stored.get('outcome')}, "
-            f"{stored.get('ticks')} ticks)"
-            + ("; the files written show the re-run" if written else "")
-        )
-    else:
-        lines.append(f"matches the stored record of seed {args.seed} in {source}")
-    if only_one := unmatched(new, stored):
-        lines.append(f"note: not compared (in one record only): {', '.join(only_one)}")
-    if missing:
-        lines.append(f"note: run.json names no {', '.join(missing)}: defaults used")
-    return lines, mismatch
-
-
 def main(argv: list[str] | None = None) -> int:
     if signal.getsignal(signal.SIGINT) is _interrupted_while_loading:
         signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -193,7 +136,9 @@ def main(argv: list[str] | None = None) -> int:
         config = config_from_args(parser, args)
     written: list[str] = []
     try:  # the files first, then the report: a closed pipe on stdout must not lose them
-        record = _run(config, args, video, written)
+        record = run_with_outputs(
+            config, args.seed, written, args.out, args.rerun, video, asked_video=args.video
+        )
     except KeyboardInterrupt:  # every file is written whole or not at all (graspsim.files)
         kept = "; ".join(written) if written else "nothing"
         print(f"\ninterrupted: {kept} written", file=sys.stderr)
@@ -208,7 +153,9 @@ def main(argv: list[str] | None = None) -> int:
     lines.extend(written)
     mismatch = None
     if stored is not None:
-        checked, mismatch = _checked(record, stored, missing, args, written)
+        checked, mismatch = check_lines(
+            record, stored, missing, args.seed, args.from_run / RECORDS, bool(written)
+        )
         lines.extend(checked)
     try:
         print("\n".join(lines))

@@ -65,3 +65,34 @@ def unmatched(new: dict, stored: dict) -> list[str]:
     """The record fields (but :data:`NOT_COMPARED`) only one of the records holds (a field the
     code added or dropped since the run): they cannot be compared."""
     return sorted((set(new) ^ set(stored)) - set(NOT_COMPARED))
+
+
+def check_lines(
+    record: TrialRecord,
+    stored: dict,
+    missing: list[str],
+    seed: int,
+    source: Path,
+    files_written: bool = False,
+) -> tuple[list[str], str | None]:
+    """What the re-run's ``record`` of ``seed`` says against its ``stored`` record (from
+    ``source``, whose run.json names none of ``missing``): the lines to print and the error line
+    of a mismatch (None when it matches)."""
+    lines = []
+    new = json_record(record)
+    changed = differences(new, stored)
+    mismatch = None
+    if changed:
+        mismatch = (
+            f"error: the re-run of seed {seed} does not reproduce its record in {source}"
+            f" ({', '.join(changed)} differ; stored outcome {stored.get('outcome')}, "
+            f"{stored.get('ticks')} ticks)"
+            + ("; the files written show the re-run" if files_written else "")
+        )
+    else:
+        lines.append(f"matches the stored record of seed {seed} in {source}")
+    if only_one := unmatched(new, stored):
+        lines.append(f"note: not compared (in one record only): {', '.join(only_one)}")
+    if missing:
+        lines.append(f"note: run.json names no {', '.join(missing)}: defaults used")
+    return lines, mismatch

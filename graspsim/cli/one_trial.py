@@ -1,15 +1,18 @@
-"""What a one-trial command (``experiments.trial``) checks of its outputs before the trial and
-prints after it."""
+"""A one-trial command (``experiments.trial``): the checks of its outputs before the trial, the
+trial with its files, and the lines printed after it."""
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
 import numpy as np
 
+from graspsim.batch.reproduce import json_record
 from graspsim.batch.settings import config_fields
-from graspsim.trial import TrialConfig, TrialRecord
+from graspsim.files import write_atomically
+from graspsim.trial import TrialConfig, TrialRecord, run_trial
 
 
 def unwritable(path: Path) -> str | None:
@@ -26,6 +29,45 @@ def unwritable(path: Path) -> str | None:
     if not os.access(parent, os.W_OK):
         return f"cannot write in folder {parent}"
     return None
+
+
+def run_with_outputs(
+    config: TrialConfig,
+    seed: int,
+    written: list[str],
+    record_path: Path | None = None,
+    trace_path: Path | None = None,
+    video: Path | None = None,
+    asked_video: Path | None = None,
+) -> TrialRecord:
+    """The trial, then the files asked for (each whole or not at all: :mod:`graspsim.files`),
+    each named in ``written`` as it is written: the record as JSON, the rerun trace, the video
+    (``video``, a GIF where ``asked_video`` wanted an mp4 and there is no ffmpeg)."""
+    observers = []
+    if video is not None:
+        from graspsim.render import VideoObserver
+
+        observers.append(VideoObserver())
+    record = run_trial(config, seed, observers)
+    if record_path:
+        text = json.dumps(record.to_json(), indent=1, allow_nan=True) + "\n"
+        write_atomically(record_path, text)
+        written.append(f"record: {record_path}")
+    if trace_path:
+        from graspsim.recording import write_trace
+
+        write_trace(record, config, trace_path)
+        written.append(f"trace: {trace_path}  (open with: rerun {trace_path})")
+    if video is not None:
+        from graspsim.media.video import write_trial_video
+
+        made = write_trial_video(observers[0], json_record(record), video, config.control_hz)
+        written.append(
+            "video: none (the trial stopped before control)"
+            if made is None
+            else f"video: {made}" + ("" if made == asked_video else " (no ffmpeg: a GIF)")
+        )
+    return record
 
 
 def settings(config: TrialConfig) -> str:
