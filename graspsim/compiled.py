@@ -2,20 +2,23 @@
 
 A control tick makes a few hundred numpy calls on 3-vectors and small matrices, each costing
 microseconds of dispatch for nanoseconds of arithmetic (docs/results.md, "Where a trial's time
-goes"). The kernels of sensing, the contact memory and the task rows are therefore written as
-loops over floats and compiled with numba (:func:`kernel`); each has a readable numpy reference
-in the tests, checked against both the compiled function and its Python source
-(``kernel.py_func``) on random inputs.
+goes"). The kernels of sensing, grouping, the contact memory, the task rows and the QP's bounds
+are therefore loops over floats compiled with numba (:func:`kernel`); each has a readable numpy
+reference in the tests (tests/test_compiled_kernels.py), checked against both the compiled
+function and its Python source (``kernel.py_func``) on random inputs. They compute what numpy
+computed in the same order (:func:`fma` where numpy's small matrix products fuse), so the
+records keep their bits.
 
 The compiled code is cached on disk so that only the first run on a machine compiles (about
-:data:`FIRST_COMPILE_S` seconds for all the kernels; a later process loads them in a fraction
-of a second). The cache lives in ``$NUMBA_CACHE_DIR`` if the user set it, else in graspsim's
-own cache (``$GRASPSIM_CACHE``, else ``$XDG_CACHE_HOME/graspsim``, else ``~/.cache/graspsim``)
-under ``numba/``: never beside the sources, so an installed wheel writes nothing into
-site-packages. Where that directory cannot be written the kernels compile in memory each run.
-numba keys a cached kernel on its module file's time stamp and its own bytecode, so a kernel
-reads only constants of its own module (a constant imported from elsewhere would be frozen at its
-first compilation), and a change of :func:`kernel`'s options needs the cache cleared.
+:data:`FIRST_COMPILE_S` seconds of CPU for all the kernels; a later process loads them in a
+fraction of a second). The cache lives in ``$NUMBA_CACHE_DIR`` if the user set it, else in
+graspsim's own cache (``$GRASPSIM_CACHE``, else ``$XDG_CACHE_HOME/graspsim``, else
+``~/.cache/graspsim``) under ``numba/``: never beside the sources, so an installed wheel writes
+nothing into site-packages. Where that directory cannot be written the kernels compile in memory
+each run. numba keys a cached kernel on its module file's time stamp and its own bytecode, so a
+kernel reads only constants of its own module (a constant imported from elsewhere would be
+frozen at its first compilation), and a change of :func:`kernel`'s options needs the cache
+cleared.
 """
 
 from __future__ import annotations
@@ -32,10 +35,12 @@ from numba.extending import intrinsic, overload
 
 from graspsim.user_objects import cache_dir
 
-#: Seconds the first run on a machine spends compiling every kernel (measured 2026-12-22 on the
-#: shared 2-core machine of docs/results.md; a process with a warm cache loads them in ~0.1 s
-#: after numba's own import of ~0.8 s).
-FIRST_COMPILE_S = 4.8
+#: CPU seconds the first run on a machine spends compiling every kernel (measured 2026-12-22 on
+#: the shared 2-core machine of docs/results.md: a 50-tick trial from a cold cache against a
+#: warm one, 4.0-4.4 s of CPU, 10-11 s of wall time under a load of 14). A process with a warm
+#: cache pays about 0.5 s of CPU more than before the kernels: numba's import (0.45 s) and the
+#: cached kernels' load.
+FIRST_COMPILE_S = 4.4
 
 F = TypeVar("F", bound=Callable)
 
