@@ -17,7 +17,7 @@ are unique (``.<stem>.<random>.tmp<suffix>``), so processes writing the same fil
 shared cache) do not clash: the last rename wins, each file whole. The parent folder must exist.
 
 The append-only log of a batch (``trials.jsonl``) is not written this way: it is appended to,
-one line at a time (:class:`experiments.records.RecordLog`).
+one line at a time (:class:`graspsim.batch.records.RecordLog`).
 """
 
 from __future__ import annotations
