@@ -297,7 +297,7 @@ def test_task_row_kernels_match_numpy_reference(python, seed, m):
     gain, dead_band = rng.uniform(0.5, 5.0), rng.uniform(0.0, 0.5)
     fronts = rotations @ PAD_FRONT
     np.testing.assert_allclose(
-        run(_rates, python, origins, fronts, points, gain, dead_band),
+        run(_rates, python, origins, rotations, points, gain, dead_band),
         rates_reference(origins, fronts, points, gain, dead_band),
         rtol=TOL,
         atol=TOL,

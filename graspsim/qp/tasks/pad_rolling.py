@@ -13,6 +13,7 @@ from graspsim.qp.tasks.base import Residual, Task
 #: Where on the pad contact should sit, in the fingertip site frame: on the inner face (-x),
 #: turned 30° towards the tip's end (+z), away from the distal link.
 PAD_FRONT = np.array([-np.cos(np.pi / 6), 0.0, np.sin(np.pi / 6)])
+PAD_FRONT_X, PAD_FRONT_Y, PAD_FRONT_Z = PAD_FRONT.tolist()
 
 
 class PadRollingTask(Task):
@@ -43,16 +44,12 @@ class PadRollingTask(Task):
 
     def rates(self, configuration: Configuration) -> np.ndarray:
         """``(m, 3)`` desired angular velocities of the tips (world; compiled:
-        :func:`_rates`, from each tip's origin and pad front)."""
-        m = len(self.frames)
-        origins, fronts = np.empty((m, 3)), np.empty((m, 3))
-        for i, frame in enumerate(self.frames):
-            placement = configuration.placement(frame)
-            origins[i] = placement.translation
-            fronts[i] = placement.rotation @ PAD_FRONT
+        :func:`_rates`)."""
+        placements = [configuration.placement(frame) for frame in self.frames]
+        m = len(placements)
         return _rates(
-            origins,
-            fronts,
+            np.array([placement.translation for placement in placements]).reshape(m, 3),
+            np.array([placement.rotation for placement in placements]).reshape(m, 3, 3),
             np.ascontiguousarray(self.contact_points, dtype=float).reshape(m, 3),
             float(self.gain),
             float(self.dead_band),
@@ -70,21 +67,25 @@ class PadRollingTask(Task):
 @kernel
 def _rates(
     origins: np.ndarray,
-    fronts: np.ndarray,
+    rotations: np.ndarray,
     points: np.ndarray,
     gain: float,
     dead_band: float,
 ) -> np.ndarray:
-    """The rates of :class:`PadRollingTask` from the tips' world origins, their pads' fronts
-    ``s*`` (world) and the contact points: ``ω_i = k (θ_i − θ_0) (s* × s)/|s* × s|`` where
-    ``θ_i = ∠(s*, s) > θ_0``."""
+    """The rates of :class:`PadRollingTask` from the tips' world origins and rotations and the
+    contact points: ``ω_i = k (θ_i − θ_0) (s* × s)/|s* × s|`` where ``θ_i = ∠(s*, s) > θ_0``,
+    the pad's front ``s* = R PAD_FRONT`` summed left to right as numpy's product of the tip's
+    rotation and PAD_FRONT does (the same bits)."""
     m = origins.shape[0]
     rates = np.zeros((m, 3))
     for i in range(m):
         ox = points[i, 0] - origins[i, 0]
         oy = points[i, 1] - origins[i, 1]
         oz = points[i, 2] - origins[i, 2]
-        fx, fy, fz = fronts[i, 0], fronts[i, 1], fronts[i, 2]
+        rot = rotations[i]
+        fx = rot[0, 0] * PAD_FRONT_X + rot[0, 1] * PAD_FRONT_Y + rot[0, 2] * PAD_FRONT_Z
+        fy = rot[1, 0] * PAD_FRONT_X + rot[1, 1] * PAD_FRONT_Y + rot[1, 2] * PAD_FRONT_Z
+        fz = rot[2, 0] * PAD_FRONT_X + rot[2, 1] * PAD_FRONT_Y + rot[2, 2] * PAD_FRONT_Z
         ax, ay, az = fy * oz - fz * oy, fz * ox - fx * oz, fx * oy - fy * ox
         length = math.sqrt(ox * ox + oy * oy + oz * oz)
         sine = math.sqrt(ax * ax + ay * ay + az * az)  # |s* x offset|
