@@ -1,0 +1,53 @@
+"""Every law hands its own ``parallel_tol`` to Definition 2's test: a pair of normals 0.05 apart
+(the sine of their angle) is parallel opposition under ``parallel_tol = 0.1`` and every law then
+returns eq. (5)'s escape velocities, worked out by hand below; under the default 0.01 it is not,
+and the force and moment laws return their own velocities, also by hand.
+
+The pair: r_1 = (−0.1, 0, 0), r_2 = (0.1, 0, 0), n_1 = ẑ, n_2 = (s, 0, c) with s = 0.05,
+c = √(1 − s²). Both normals face the same way (n_1 · n_2 = c > 0), so the same-face set is the
+pair, its centroid the origin, and eq. (5) gives v_i = (I − n_i n_iᵀ) r_i:
+v_1 = (−0.1, 0, 0), v_2 = (0.1, 0, 0) − 0.1 s n_2 = (0.1 c², 0, −0.1 s c).
+Eq. (3) with f = (s, 0, 1 + c): v_1 = −(s, 0, 0). Eq. (6) with m = (0, 0.1 (1 − c), 0):
+v_1 = m × ẑ = (0.1 (1 − c), 0, 0).
+
+Compared to 1e-12 (rounding 1e-16 on values of 0.1); the escape's v_1 differs from the force
+law's by 0.05 and from the moment law's by 0.1.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers import LAW_SPECS, LAWS, Contacts, force_law, moment_law
+
+S = 0.05
+C = math.sqrt(1.0 - S * S)
+PAIR = Contacts([[-0.1, 0.0, 0.0], [0.1, 0.0, 0.0]], [[0.0, 0.0, 1.0], [S, 0.0, C]])
+ESCAPE = np.array([[-0.1, 0.0, 0.0], [0.1 * C * C, 0.0, -0.1 * S * C]])
+TOL = 1e-12
+#: The built-in laws (every one has ``escape`` and ``parallel_tol``).
+NAMES = ("force", "moment", "null_space", "switching", "approx_null_space", "friction_end")
+
+
+def _call(name: str, **params):
+    """The law on the pair (with flat shape operators for a law that needs curvature)."""
+    contacts = PAIR
+    if LAW_SPECS[name].needs_curvature:
+        contacts = PAIR.with_shape_operators(np.zeros((2, 3, 3)))
+    return LAWS[name](contacts, **params)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_law_escapes_under_its_own_parallel_tolerance(name):
+    np.testing.assert_allclose(_call(name, parallel_tol=0.1), ESCAPE, atol=TOL)
+    assert np.abs(_call(name) - ESCAPE).max() > 0.04
+
+
+def test_the_force_and_moment_laws_outside_the_tolerance_by_hand():
+    np.testing.assert_allclose(force_law(PAIR)[0], [-S, 0.0, 0.0], atol=TOL)
+    np.testing.assert_allclose(moment_law(PAIR)[0], [0.1 * (1.0 - C), 0.0, 0.0], atol=TOL)
+    np.testing.assert_allclose(force_law(PAIR, parallel_tol=0.1), ESCAPE, atol=TOL)
+    np.testing.assert_allclose(moment_law(PAIR, parallel_tol=0.1), ESCAPE, atol=TOL)
