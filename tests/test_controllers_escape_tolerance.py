@@ -11,7 +11,8 @@ Eq. (3) with f = (s, 0, 1 + c): v_1 = −(s, 0, 0). Eq. (6) with m = (0, 0.1 (1 
 v_1 = m × ẑ = (0.1 (1 − c), 0, 0).
 
 Compared to 1e-12 (rounding 1e-16 on values of 0.1); the escape's v_1 differs from the force
-law's by 0.05 and from the moment law's by 0.1.
+law's by 0.05 and from the moment law's by 0.1. Last, Definition 2's reference normal (the
+first) on a set where the choice matters.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 import pytest
 
 from controllers import LAW_SPECS, LAWS, Contacts, force_law, moment_law
+from controllers.opposition import escape_velocities, is_parallel_opposition, with_escape
 
 S = 0.05
 C = math.sqrt(1.0 - S * S)
@@ -51,3 +53,19 @@ def test_the_force_and_moment_laws_outside_the_tolerance_by_hand():
     np.testing.assert_allclose(moment_law(PAIR)[0], [0.1 * (1.0 - C), 0.0, 0.0], atol=TOL)
     np.testing.assert_allclose(force_law(PAIR, parallel_tol=0.1), ESCAPE, atol=TOL)
     np.testing.assert_allclose(moment_law(PAIR, parallel_tol=0.1), ESCAPE, atol=TOL)
+
+
+def test_definition_2_compares_every_normal_with_the_first():
+    """Normals 0, +0.009 and −0.009 rad from ẑ on one face: each within 0.01 (the default
+    tolerance, as a sine) of the first normal, though the last two are 0.018 apart, so this is
+    parallel opposition (f ≈ 3 ẑ) for the single set (the control tick's path) and in a batch
+    alike; ``with_escape`` then applies eq. (5) by default."""
+    a = 0.009
+    normals = [[0.0, 0.0, 1.0], [math.sin(a), 0.0, math.cos(a)], [-math.sin(a), 0.0, math.cos(a)]]
+    positions = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]]
+    single = Contacts(positions, normals)
+    assert bool(is_parallel_opposition(single))
+    batch = Contacts(np.stack([positions] * 2), np.stack([normals, normals[::-1]]))
+    # the batch's second set starts with the −0.009 normal: 0.018 from the +0.009 one
+    assert list(is_parallel_opposition(batch)) == [True, False]
+    np.testing.assert_array_equal(with_escape(single, np.zeros((3, 3))), escape_velocities(single))
