@@ -69,3 +69,16 @@ def test_definition_2_compares_every_normal_with_the_first():
     # the batch's second set starts with the −0.009 normal: 0.018 from the +0.009 one
     assert list(is_parallel_opposition(batch)) == [True, False]
     np.testing.assert_array_equal(with_escape(single, np.zeros((3, 3))), escape_velocities(single))
+
+
+def test_definition_2_over_two_batch_dimensions():
+    """Contacts of shape (2, 2, 3, 3) (the interface allows any leading batch dimensions): the
+    answer has the batch's shape (2, 2) and equals the single sets' answers."""
+    a = 0.009
+    normals = [[0.0, 0.0, 1.0], [math.sin(a), 0.0, math.cos(a)], [-math.sin(a), 0.0, math.cos(a)]]
+    positions = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]]
+    sets = [normals, normals[::-1], [normals[0], normals[1], [0.0, 0.0, -1.0]], np.eye(3)]
+    batch = Contacts(np.broadcast_to(positions, (2, 2, 3, 3)), np.reshape(sets, (2, 2, 3, 3)))
+    expected = [bool(is_parallel_opposition(Contacts(positions, n))) for n in sets]
+    assert expected == [True, False, True, False]
+    np.testing.assert_array_equal(is_parallel_opposition(batch), np.reshape(expected, (2, 2)))
