@@ -156,3 +156,11 @@ def test_a_solution_counts_the_rows_it_holds():
     )
     assert (failed.path, failed.active_rows) == ("failed", 0)
     np.testing.assert_array_equal(failed.x, np.zeros(N))
+
+
+def test_more_rows_than_the_solver_holds_are_refused():
+    """The bound buffers hold ``n + max_rows`` entries: two rows for a one-row solver raise
+    instead of writing past them."""
+    rows = _Inequalities(np.eye(N)[:2], [1.0, 1.0])
+    with pytest.raises(ValueError, match=r"^2 inequality rows, more than the solver's 1$"):
+        QPSolver(N, max_rows=1).solve(CONFIGURATION, [_target([0.0, 0.0, 0.0])], [rows])
