@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from types import MappingProxyType
 
 import numpy as np
 
@@ -115,4 +116,14 @@ def _phase(contacts: Contacts, params: Mapping[str, float | bool]) -> str | None
     return None
 
 
-SPEC = LawSpec("approx_null_space", "eq. 25", approx_null_space_law, phase=_phase)
+#: In the closed loop eq. (25) runs with the top-face escape (design.md section 11): measured no
+#: worse on every experiment of the paper and better on the three-contact towel roll
+#: (docs/results.md, "The top-face escape"); ``--set law_params='{"top_escape": false}'`` runs
+#: the paper's law.
+SPEC = LawSpec(
+    "approx_null_space",
+    "eq. 25",
+    approx_null_space_law,
+    closed_loop_params=MappingProxyType({"top_escape": True}),
+    phase=_phase,
+)
