@@ -324,10 +324,10 @@ class TrialRobot:
     # -- reading, for the record ----------------------------------------------------------------
 
     def avoidance_names(self) -> list[str]:
-        """The pairs the collision avoidance (and the support plane) had rows for on the last
-        tick ("robot/world")."""
+        """The pairs the collision avoidance had rows for on the last tick ("robot/world"), then
+        the support plane's ("robot geom/support_plane", which ``blocked`` does not count)."""
         support = [] if self.support is None else self.support.names()
-        return support + ([] if self.avoidance is None else self.avoidance.names())
+        return ([] if self.avoidance is None else self.avoidance.names()) + support
 
     def orientation(self) -> float:
         """Hand orientation now, from the true contacts (sensed if the truth lacks a finger, by
