@@ -3,7 +3,9 @@
 A control tick makes a few hundred numpy calls on 3-vectors and small matrices, each costing
 microseconds of dispatch for nanoseconds of arithmetic (docs/results.md, "Where a trial's time
 goes"). The kernels of sensing, grouping, the contact memory, the task rows and the QP's bounds
-are therefore loops over floats compiled with numba (:func:`kernel`); each has a readable numpy
+are therefore loops over floats compiled with numba (:func:`kernel`), and so are the collision
+limit's broad and narrow phase, which call MuJoCo's own C function :func:`geom_distance` from
+the compiled loop; each has a readable numpy
 reference in the tests (tests/test_compiled_kernels.py), checked against both the compiled
 function and its Python source (``kernel.py_func``) on random inputs. They compute what numpy
 computed in the same order (:func:`fma` where numpy's small matrix products fuse), so the
@@ -23,14 +25,17 @@ cleared.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
 from typing import TypeVar
 
+import mujoco
+from llvmlite import binding, ir
 from numba import njit, types
-from numba.core import config
+from numba.core import cgutils, config
 from numba.extending import intrinsic, overload
 
 from graspsim.user_objects import cache_dir
@@ -112,4 +117,76 @@ def _fma_instruction(typingctx, a, b, c):
 def _fma_compiled(a, b, c):
     if all(isinstance(x, types.Float) for x in (a, b, c)):
         return lambda a, b, c: _fma_instruction(a, b, c)
+    return None
+
+
+def _mujoco_library() -> Path:
+    """The MuJoCo shared library the ``mujoco`` package's bindings load."""
+    package = Path(mujoco.__file__).parent
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco*.dll"):
+        found = sorted(package.glob(pattern))
+        if found:
+            return found[0]
+    raise ImportError(f"no MuJoCo shared library in {package}")
+
+
+#: MuJoCo's library, loaded (it is already, by the bindings: the same handle) so that compiled
+#: kernels link ``mj_geomDistance`` by name, in this process and from numba's cache alike.
+_MUJOCO = _mujoco_library()
+binding.load_library_permanently(str(_MUJOCO))
+_GEOM_DISTANCE = ctypes.CDLL(str(_MUJOCO)).mj_geomDistance
+_GEOM_DISTANCE.restype = ctypes.c_double
+_GEOM_DISTANCE.argtypes = (
+    ctypes.c_void_p,
+    ctypes.c_void_p,
+    ctypes.c_int,
+    ctypes.c_int,
+    ctypes.c_double,
+    ctypes.c_void_p,
+)
+
+
+def geom_distance(
+    model: int, data: int, geom1: int, geom2: int, distmax: float, fromto: int
+) -> float:
+    """MuJoCo's ``mj_geomDistance(m, d, geom1, geom2, distmax, fromto)``, the same C function as
+    ``mujoco.mj_geomDistance``, called with raw addresses: ``model`` and ``data`` are the
+    bindings' ``MjModel._address`` and ``MjData._address``, ``fromto`` the address of 6 float64
+    (``array.ctypes.data``, in a kernel as in Python) that receive the witness segment. Compiled,
+    a direct call of the library's symbol (no Python in between); in Python (a kernel's
+    ``py_func``), through ctypes. The caller keeps the model, data and buffer alive."""
+    return _GEOM_DISTANCE(model, data, geom1, geom2, distmax, fromto)
+
+
+@intrinsic
+def _geom_distance_call(typingctx, model, data, geom1, geom2, distmax, fromto):
+    # Fixed argument types: numba casts the caller's (addresses as intp, geoms as C int).
+    signature = types.float64(
+        types.intp, types.intp, types.intc, types.intc, types.float64, types.intp
+    )
+
+    def codegen(context, builder, signature, args):
+        pointer, double = ir.IntType(8).as_pointer(), ir.DoubleType()
+        integer = context.get_value_type(types.intc)
+        function = cgutils.get_or_insert_function(
+            builder.module,
+            ir.FunctionType(
+                double, [pointer, pointer, integer, integer, double, double.as_pointer()]
+            ),
+            "mj_geomDistance",
+        )
+        m, d, g1, g2, limit, segment = args
+        arguments = [builder.inttoptr(m, pointer), builder.inttoptr(d, pointer), g1, g2, limit]
+        return builder.call(function, [*arguments, builder.inttoptr(segment, double.as_pointer())])
+
+    return signature, codegen
+
+
+@overload(geom_distance)
+def _geom_distance_compiled(model, data, geom1, geom2, distmax, fromto):
+    integers = (model, data, geom1, geom2, fromto)
+    if all(isinstance(x, types.Integer) for x in integers) and isinstance(distmax, types.Float):
+        return lambda model, data, geom1, geom2, distmax, fromto: _geom_distance_call(
+            model, data, geom1, geom2, distmax, fromto
+        )
     return None

@@ -21,8 +21,12 @@ The floor (a plane 0.76 m below the table top, out of the hand's reach) is left 
 
 Only the robot's model at its encoder reading and the object's model at its pose as known from
 vision enter: no contact ground truth. A broad phase (bounding spheres of the robot's geoms
-against world-frame bounding boxes of the others, vectorised) keeps the exact distance queries
-to the pairs that can be near.
+against world-frame bounding boxes of the others) keeps the exact distance queries to the pairs
+that can be near. Both phases are compiled kernels (:mod:`graspsim.compiled`; their numpy
+references are in tests/test_compiled_collision.py): the broad phase loops over the pairs, the
+narrow phase calls MuJoCo's ``mj_geomDistance`` from the compiled loop and keeps the nearest
+``max_rows`` pairs with their normals and bounds; only the rows' Jacobian products, on Pinocchio's
+frames, stay in Python. They sum as the numpy code they replaced (the same bits).
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import math
 import mujoco
 import numpy as np
 
+from graspsim.compiled import fma, geom_distance, kernel
 from graspsim.kinematics import RobotKinematics
 from graspsim.qp.configuration import Configuration
 from graspsim.qp.limits.base import Inequalities, Limit
@@ -73,9 +78,9 @@ class CollisionAvoidanceLimit(Limit):
         self._robot = self.pairs[:, 0]
         self._world = self.pairs[:, 1]
         self._world_geoms, self._world_index = np.unique(self._world, return_inverse=True)
-        self._aabb_centre = model.geom_aabb[self._world_geoms, :3]
-        self._aabb_half = model.geom_aabb[self._world_geoms, 3:]
-        # The broad phase works on a (robot geom × world geom) table and reads the pairs out.
+        self._aabb_centre = np.ascontiguousarray(model.geom_aabb[self._world_geoms, :3])
+        self._aabb_half = np.ascontiguousarray(model.geom_aabb[self._world_geoms, 3:])
+        # The broad phase reads each pair's robot geom and world geom from these tables.
         self._robot_geoms, self._robot_index = np.unique(self._robot, return_inverse=True)
         reach = model.geom_rbound[self._robot_geoms] + detection_distance
         self._reach2 = (reach * reach)[self._robot_index]
@@ -83,12 +88,10 @@ class CollisionAvoidanceLimit(Limit):
         # ones' (the object's) rows of the same buffers every call.
         moving = model.body_weldid[model.geom_bodyid[self._world_geoms]] != 0
         self._moving = np.flatnonzero(moving)
-        self._moving_geoms = self._world_geoms[self._moving]
-        self._moving_centre = self._aabb_centre[self._moving][:, :, None]
-        self._moving_half = self._aabb_half[self._moving][:, :, None]
-        self._moving_offset = bool(np.any(self._moving_centre))
-        self._centre: np.ndarray | None = None
-        self._half: np.ndarray | None = None
+        self._centre = np.zeros((len(self._world_geoms), 3))
+        self._half = np.zeros((len(self._world_geoms), 3))
+        self._boxed = False
+        self._model_address = model._address
         self._pair_list = [(int(a), int(b)) for a, b in self.pairs]
         self._frame_list = [int(f) for f in frames]
         self._fromto = np.zeros(6)
@@ -97,31 +100,34 @@ class CollisionAvoidanceLimit(Limit):
 
     def near(self, data: mujoco.MjData) -> np.ndarray:
         """Indices of the pairs that may be closer than the detection distance (broad phase): a
-        robot geom's bounding sphere against the world geom's bounding box in the world frame,
-        compared squared, vectorised over every pair."""
-        if self._centre is None:
-            self._centre, self._half = self._boxes(data)
-        centre, half = self._centre, self._half
-        if len(self._moving):
-            rotation = data.geom_xmat[self._moving_geoms].reshape(-1, 3, 3)
-            centre[self._moving] = data.geom_xpos[self._moving_geoms]
-            if self._moving_offset:  # boxes not centred on their geom's frame (meshes)
-                centre[self._moving] += (rotation @ self._moving_centre)[:, :, 0]
-            half[self._moving] = (np.abs(rotation) @ self._moving_half)[:, :, 0]
-        position = data.geom_xpos[self._robot_geoms]
-        outside = np.abs(position[:, None, :] - centre[None, :, :]) - half[None, :, :]
-        np.maximum(outside, 0.0, out=outside)
-        squared = np.einsum("rwk,rwk->rw", outside, outside)
-        return np.flatnonzero(squared[self._robot_index, self._world_index] < self._reach2)
-
-    def _boxes(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        """World-frame axis-aligned boxes (centre, half sizes) of every world geom."""
-        rotation = data.geom_xmat[self._world_geoms].reshape(-1, 3, 3)
-        centre = (
-            data.geom_xpos[self._world_geoms] + (rotation @ self._aabb_centre[:, :, None])[:, :, 0]
+        robot geom's bounding sphere against the world geom's bounding box in the world frame
+        (:func:`_broad_phase`)."""
+        if not self._boxed:  # every world geom's box once, then the moving ones' each call
+            _boxes(
+                data.geom_xpos,
+                data.geom_xmat,
+                self._world_geoms,
+                self._aabb_centre,
+                self._aabb_half,
+                np.arange(len(self._world_geoms)),
+                self._centre,
+                self._half,
+            )
+            self._boxed = True
+        return _broad_phase(
+            data.geom_xpos,
+            data.geom_xmat,
+            self._world_geoms,
+            self._aabb_centre,
+            self._aabb_half,
+            self._moving,
+            self._centre,
+            self._half,
+            self._robot_geoms,
+            self._robot_index,
+            self._world_index,
+            self._reach2,
         )
-        half = (np.abs(rotation) @ self._aabb_half[:, :, None])[:, :, 0]
-        return centre, half
 
     def names(self) -> list[str]:
         """The pairs of the last call's rows, "robot geom/world geom"."""
@@ -134,35 +140,163 @@ class CollisionAvoidanceLimit(Limit):
         self.active_pairs = []
         if not len(near):
             return None
-        rows, bounds = [], []
-        found = []
-        model, detection, fromto_buffer = self.model, self.detection_distance, self._fromto
-        for k in near.tolist():
-            a, b = self._pair_list[k]
-            distance = mujoco.mj_geomDistance(model, data, a, b, detection, fromto_buffer)
-            if distance < detection:
-                found.append((distance, a, b, fromto_buffer.tolist()))
-        if not found:
+        which, witness, normals, bounds = _narrow_phase(
+            self._model_address,
+            data._address,
+            self._robot,
+            self._world,
+            near,
+            self.detection_distance,
+            self.max_rows,
+            data.geom_xpos,
+            self._fromto,
+            self.minimum_distance,
+            self.gain,
+            configuration.dt,
+        )
+        if not len(which):
             return None
-        found.sort(key=lambda item: item[0])
-        for distance, a, b, fromto in found[: self.max_rows]:
-            nx, ny, nz = _normal(data, distance, fromto, a, b)
+        rows = []
+        for k, (px, py, pz), (nx, ny, nz) in zip(
+            which.tolist(), witness.tolist(), normals.tolist(), strict=True
+        ):
+            a, b = self._pair_list[k]
             frame = self._frame_list[a]
             # nᵀ J_p for the witness point p = o + r of frame o's body: v_p = v_o + ω × r, so
             # nᵀ v_p = [n; r × n]ᵀ [v_o; ω], one product with the frame's 6 × n Jacobian (the
             # 3-vector arithmetic in floats: numpy's per-call cost exceeds the maths here).
             ox, oy, oz = configuration.origin(frame)
-            rx, ry, rz = fromto[0] - ox, fromto[1] - oy, fromto[2] - oz
+            rx, ry, rz = px - ox, py - oy, pz - oz
             coefficients = (nx, ny, nz, ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx)
             rows.append(np.array(coefficients) @ configuration.frame_jacobian(frame))
-            gap = max(distance - self.minimum_distance, 0.0)
-            bounds.append(self.gain * gap / configuration.dt)
             self.active_pairs.append((a, b))
-        return Inequalities(np.array(rows), np.array(bounds))
+        return Inequalities(np.array(rows), bounds)
 
 
+@kernel
+def _boxes(
+    geom_xpos: np.ndarray,
+    geom_xmat: np.ndarray,
+    geoms: np.ndarray,
+    local_centre: np.ndarray,
+    local_half: np.ndarray,
+    which: np.ndarray,
+    centre: np.ndarray,
+    half: np.ndarray,
+) -> None:
+    """World-frame axis-aligned boxes of the geoms ``geoms[i]``, ``i`` in ``which``, from their
+    local boxes (MuJoCo's ``geom_aabb``: centre, half sizes in the geom's frame): ``centre[i] =
+    x + R c``, ``half[i] = |R| h`` (the box of the rotated box), in place. Each 3-vector product
+    sums as numpy's stacked ``(3, 3) @ (3, 1)`` matmul does on the pinned OpenBLAS kernels (the
+    middle term, then the first and the last fused: the same bits)."""
+    for i in which:
+        g = geoms[i]
+        c0, c1, c2 = local_centre[i, 0], local_centre[i, 1], local_centre[i, 2]
+        h0, h1, h2 = local_half[i, 0], local_half[i, 1], local_half[i, 2]
+        for row in range(3):
+            r0, r1, r2 = geom_xmat[g, 3 * row], geom_xmat[g, 3 * row + 1], geom_xmat[g, 3 * row + 2]
+            centre[i, row] = geom_xpos[g, row] + fma(r2, c2, fma(r0, c0, r1 * c1))
+            half[i, row] = fma(abs(r2), h2, fma(abs(r0), h0, abs(r1) * h1))
+
+
+@kernel
+def _broad_phase(
+    geom_xpos: np.ndarray,
+    geom_xmat: np.ndarray,
+    world_geoms: np.ndarray,
+    local_centre: np.ndarray,
+    local_half: np.ndarray,
+    moving: np.ndarray,
+    centre: np.ndarray,
+    half: np.ndarray,
+    robot_geoms: np.ndarray,
+    robot_index: np.ndarray,
+    world_index: np.ndarray,
+    reach2: np.ndarray,
+) -> np.ndarray:
+    """The pairs ``p`` (ascending) whose robot geom ``robot_geoms[robot_index[p]]``'s bounding
+    sphere (squared reach ``reach2[p]``: its radius plus the detection distance) meets the world
+    geom ``world_index[p]``'s world box (``centre``, ``half``; the boxes of the ``moving`` world
+    geoms refreshed first, :func:`_boxes`): the squared distance from the sphere's centre to the
+    box, ``Σ_k max(|x_k − c_k| − h_k, 0)²`` summed as numpy's einsum sums three terms (the first
+    and the last, then the middle), below ``reach2[p]``."""
+    _boxes(geom_xpos, geom_xmat, world_geoms, local_centre, local_half, moving, centre, half)
+    count = robot_index.shape[0]
+    near = np.empty(count, dtype=np.int64)
+    found = 0
+    for p in range(count):
+        g, w = robot_geoms[robot_index[p]], world_index[p]
+        o0 = abs(geom_xpos[g, 0] - centre[w, 0]) - half[w, 0]
+        o1 = abs(geom_xpos[g, 1] - centre[w, 1]) - half[w, 1]
+        o2 = abs(geom_xpos[g, 2] - centre[w, 2]) - half[w, 2]
+        # max(o, 0) keeping a NaN, as np.maximum does
+        o0 = 0.0 if o0 < 0.0 else o0
+        o1 = 0.0 if o1 < 0.0 else o1
+        o2 = 0.0 if o2 < 0.0 else o2
+        if (o0 * o0 + o2 * o2) + o1 * o1 < reach2[p]:
+            near[found] = p
+            found += 1
+    return near[:found]
+
+
+@kernel
+def _narrow_phase(
+    model: int,
+    data: int,
+    robot: np.ndarray,
+    world: np.ndarray,
+    near: np.ndarray,
+    detection: float,
+    max_rows: int,
+    geom_xpos: np.ndarray,
+    fromto: np.ndarray,
+    minimum_distance: float,
+    gain: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The exact distances of the pairs ``near`` (``mj_geomDistance`` of geoms ``robot[k]``,
+    ``world[k]`` up to ``detection``; ``model``, ``data`` the MuJoCo structs' addresses,
+    ``fromto`` a 6-float buffer); of those closer than ``detection``, the nearest ``max_rows``
+    in order of distance (ties in the order of ``near``): their pair indices, witness points on
+    the robot geom ``(k, 3)``, unit normals from the robot geom to the world geom ``(k, 3)``
+    (:func:`_normal`) and the dampers' bounds ``γ max(d − d_min, 0) / dt``."""
+    count = near.shape[0]
+    distances = np.empty(count)
+    segments = np.empty((count, 6))
+    pairs = np.empty(count, dtype=np.int64)
+    address = fromto.ctypes.data
+    found = 0
+    for i in range(count):
+        k = near[i]
+        distance = geom_distance(model, data, robot[k], world[k], detection, address)
+        if distance < detection:
+            distances[found] = distance
+            segments[found] = fromto
+            pairs[found] = k
+            found += 1
+    order = np.argsort(distances[:found], kind="mergesort")[:max_rows]  # stable
+    rows = order.shape[0]
+    which = np.empty(rows, dtype=np.int64)
+    witness = np.empty((rows, 3))
+    normals = np.empty((rows, 3))
+    bounds = np.empty(rows)
+    for j in range(rows):
+        i = order[j]
+        k = pairs[i]
+        distance = distances[i]
+        which[j] = k
+        witness[j] = segments[i, :3]
+        nx, ny, nz = _normal(distance, segments[i], geom_xpos, robot[k], world[k])
+        normals[j, 0], normals[j, 1], normals[j, 2] = nx, ny, nz
+        gap = distance - minimum_distance
+        gap = 0.0 if gap < 0.0 else gap  # max(gap, 0.0), keeping a NaN
+        bounds[j] = gain * gap / dt
+    return which, witness, normals, bounds
+
+
+@kernel
 def _normal(
-    data: mujoco.MjData, distance: float, fromto: list[float], a: int, b: int
+    distance: float, fromto: np.ndarray, geom_xpos: np.ndarray, a: int, b: int
 ) -> tuple[float, float, float]:
     """Unit normal from geom ``a`` towards geom ``b``: the witness segment ``fromto`` (6 floats)
     divided by the signed distance (the segment points from b into a when they overlap); the
@@ -173,8 +307,11 @@ def _normal(
             (fromto[4] - fromto[1]) / distance,
             (fromto[5] - fromto[2]) / distance,
         )
-    x, y, z = (data.geom_xpos[b] - data.geom_xpos[a]).tolist()
-    length = max(math.sqrt(x * x + y * y + z * z), 1e-12)
+    x = geom_xpos[b, 0] - geom_xpos[a, 0]
+    y = geom_xpos[b, 1] - geom_xpos[a, 1]
+    z = geom_xpos[b, 2] - geom_xpos[a, 2]
+    length = math.sqrt(x * x + y * y + z * z)
+    length = 1e-12 if 1e-12 > length else length  # max(length, 1e-12), keeping a NaN
     return x / length, y / length, z / length
 
 
