@@ -1,5 +1,5 @@
-"""The collision limit's compiled broad and narrow phase against readable numpy references
-(hypothesis).
+"""The collision limit's compiled broad and narrow phase, and the stop check's, against readable
+numpy references (hypothesis).
 
 graspsim.qp.limits.collision_avoidance's kernels replace numpy code that is stated here once
 more, as it was before it was compiled: the world-frame boxes of the world geoms (a geom's local
@@ -13,7 +13,8 @@ derandomized so that CI sees the same examples every run.
 The boxes sum as numpy's stacked matmul and the broad phase's squares as its einsum: on the
 pinned OpenBLAS kernels (graspsim.blas_kernels) they agree bit for bit; elsewhere to rounding.
 The narrow phase calls the same C function as ``mujoco.mj_geomDistance`` and does the same
-float arithmetic, so it agrees bit for bit everywhere.
+float arithmetic, so it agrees bit for bit everywhere. The stop check's kernel
+(graspsim.trial.termination) answers a yes or no: the same answer as its numpy reference.
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ from graspsim.qp.limits.collision_avoidance import (
     _narrow_phase,
     _normal,
 )
+from graspsim.scene import SceneConfig, build_scene
+from graspsim.trial import termination
+from graspsim.trial.outcome import Outcome, check_stop
 
 PROPERTY = settings(max_examples=60, deadline=None, derandomize=True, database=None)
 TOL = 1e-12
@@ -343,3 +347,57 @@ def test_limit_broad_phase_matches_numpy_reference(scene, seed):
             limit._reach2,
         )
         np.testing.assert_array_equal(limit.near(data), want)
+
+
+# -- the stop check --------------------------------------------------------------------------
+
+
+def clear_reference(warnings, qpos, qvel, contact_geoms, stop_pairs):
+    """graspsim.trial.outcome.check_stop's None in numpy: no warning, a finite state, no
+    contact of a stopping pair."""
+    return bool(
+        not warnings.any()
+        and np.isfinite(qpos).all()
+        and np.isfinite(qvel).all()
+        and not stop_pairs[contact_geoms[:, 0], contact_geoms[:, 1]].any()
+    )
+
+
+@compiled_and_python
+@PROPERTY
+@given(seed=seeds, ncon=st.integers(0, 6))
+def test_stop_check_kernel_matches_numpy_reference(python, seed, ncon):
+    """Warnings, NaN and infinite state entries and stopping contacts each alone or together;
+    the contacts a strided view of a wider array, as MuJoCo's are."""
+    rng = np.random.default_rng(seed)
+    warnings = np.where(rng.random(8) < 0.05, rng.integers(1, 4, size=8), 0).astype(np.int32)
+    qpos, qvel = rng.normal(size=20), rng.normal(size=18)
+    for state in (qpos, qvel):
+        state[rng.random(len(state)) < 0.02] = rng.choice([np.nan, np.inf, -np.inf])
+    ngeom = 10
+    stop_pairs = rng.random((ngeom, ngeom)) < 0.05
+    stop_pairs |= stop_pairs.T
+    contacts = rng.integers(0, ngeom, size=(ncon, 5)).astype(np.int32)
+    contact_geoms = contacts[:, 1:3]
+    got = run(termination._clear, python, warnings, qpos, qvel, contact_geoms, stop_pairs)
+    assert got == clear_reference(warnings, qpos, qvel, contact_geoms, stop_pairs)
+
+
+def test_the_stop_check_gives_the_readable_checks_answer():
+    """On the towel roll's scene: the settled scene (nothing to stop for), a link put on the
+    table in the contact list, then a NaN in the state, each the readable check's Stop."""
+    scene = build_scene(SceneConfig(object="towel_roll"))
+    model, data = scene.model, scene.data
+    for _ in range(200):
+        mujoco.mj_step(model, data)
+    assert data.ncon
+    assert termination.check_stop(scene) is None
+    assert check_stop(scene) is None
+    link = next(g for g in scene.robot.robot_geoms if not scene.robot.tip_geom_mask[g])
+    table = int(np.flatnonzero(scene.environment_geom_mask)[0])
+    data.contact.geom[0] = (table, link)
+    assert termination.check_stop(scene) == check_stop(scene)
+    assert termination.check_stop(scene).outcome == Outcome.TABLE_COLLISION
+    data.qvel[3] = np.nan
+    assert termination.check_stop(scene) == check_stop(scene)
+    assert termination.check_stop(scene).outcome == Outcome.UNSTABLE

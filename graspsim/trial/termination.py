@@ -6,15 +6,25 @@ converged ticks in a row, ticks at a joint limit, ticks the avoidance held the m
 which outcome, if any, this tick ends with. Precedence within a tick: the stop check (instability,
 a link on the object or the robot on the table), the object tipped (free only), converged,
 joint-limit stall, blocked.
+
+The stop check of a synthesis tick (:func:`check_stop`) answers the usual tick, nothing to stop
+for, in one compiled kernel (:func:`_clear`; its numpy reference is in
+tests/test_compiled_collision.py) and leaves every other tick to
+:func:`graspsim.trial.outcome.check_stop`, which finds the outcome and names its culprits.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from graspsim.compiled import kernel
 from graspsim.ground_truth import ObjectMotion
+from graspsim.scene import Scene
 from graspsim.trial.config import TrialConfig
-from graspsim.trial.outcome import Outcome, Stop, check_stop, check_tipped
+from graspsim.trial.outcome import Outcome, Stop, check_tipped
+from graspsim.trial.outcome import check_stop as readable_check_stop
 from graspsim.trial.robot import TrialRobot
 
 #: The ``blocked`` outcome: the avoidance held the motion (a collision row at its bound) on every
@@ -22,6 +32,43 @@ from graspsim.trial.robot import TrialRobot
 #: BLOCKED_PROGRESS of its value at the window's start.
 BLOCKED_TICKS = 150
 BLOCKED_PROGRESS = 0.05
+
+
+def check_stop(scene: Scene) -> Stop | None:
+    """:func:`graspsim.trial.outcome.check_stop` (instability, a link on the object, the robot on
+    the table), the same answer: ``None`` at once where :func:`_clear` finds nothing, else the
+    readable check's outcome and reason."""
+    data = scene.data
+    if _clear(data.warning.number, data.qpos, data.qvel, data.contact.geom, scene.stop_pairs):
+        return None
+    return readable_check_stop(scene)
+
+
+@kernel
+def _clear(
+    warnings: np.ndarray,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    contact_geoms: np.ndarray,
+    stop_pairs: np.ndarray,
+) -> bool:
+    """Whether nothing stops the trial: no MuJoCo warning counted (``warnings``:
+    ``data.warning.number``), the state finite, and no contact (``contact_geoms``: the ``(ncon,
+    2)`` geoms of ``data.contact``) between geoms that ``stop_pairs`` (the scene's table of
+    stopping pairs) marks. Where it is not clear, the readable check says why."""
+    for count in warnings:
+        if count != 0:
+            return False
+    for value in qpos:
+        if not math.isfinite(value):
+            return False
+    for value in qvel:
+        if not math.isfinite(value):
+            return False
+    for i in range(contact_geoms.shape[0]):
+        if stop_pairs[contact_geoms[i, 0], contact_geoms[i, 1]]:
+            return False
+    return True
 
 
 class Termination:
