@@ -1,7 +1,8 @@
 """The two-contact closed form of the required friction (controllers/friction_end.py) in the cases
 the surfaces' tests do not reach: pads that spread (inside a tube), a normal square to the chord,
-one pad pushing while the other pulls, and coincident or nearly coincident points, each worked
-out by hand, through the single-pair path and the batched one.
+one pad pushing while the other pulls, coincident or nearly coincident points, and the
+coincidence test's scale, pair by pair, each worked out by hand, through the single-pair path
+and the batched one (over two batch dimensions too).
 
 With u the unit chord from contact 1 to 2, k_1 = −n_1 · u and k_2 = n_2 · u are the cosines of
 the angles between the squeeze force and −n_i: squeezing (both k_i > 0) needs
@@ -87,3 +88,65 @@ def test_coincident_points_need_the_half_angle_between_the_normals(second, norma
     0.657 for normals 113° apart, 1.522 for normals 67° apart (1 − n_1 · n_2 < 1)."""
     for mu in _both_paths([POINT, second], [N1, normal]):
         assert mu == pytest.approx(expected, abs=TOL)
+
+
+def _squeeze(a: float, b: float) -> list[list[float]]:
+    """Normals of a pair on ``CHORD`` (u = x̂) that squeeze: contact 1's a rad off −u (in the
+    xy-plane), contact 2's b rad off +u (in the xz-plane), so μ = max(tan a, tan b)."""
+    return [[-math.cos(a), math.sin(a), 0.0], [math.cos(b), 0.0, math.sin(b)]]
+
+
+def test_a_batch_over_two_dimensions_gives_each_pair_its_own_closed_form():
+    """Six pairs in a (2, 3) batch, each moved elsewhere, each with its value by hand: squeezing
+    pairs need the larger tangent (tan 0.3, tan 0.25), the tube's spreading pair tan 0.2, a
+    normal square to the chord +inf, coincident points the half angle (0.657 as above) and
+    coincident points with equal normals +inf (1 − n_1 · n_2 = 0: no force pair balances)."""
+    chord = np.asarray(CHORD)
+    cases = [
+        [
+            (chord, _squeeze(0.1, 0.3), math.tan(0.3)),
+            # spreading: n_1 0.2 rad off +u, n_2 = −u (its tangent 0)
+            (
+                np.add(chord, (0, 0.3, 0)),
+                [[math.cos(0.2), math.sin(0.2), 0], [-1, 0, 0]],
+                math.tan(0.2),
+            ),
+            (np.add(chord, (0.0, 0.0, -0.2)), [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]], math.inf),
+        ],
+        [
+            ([POINT, POINT], [N1, N2], math.tan(0.5 * math.acos(0.3968))),
+            (np.add(chord, (0.4, -0.1, 0.2)), _squeeze(0.25, 0.05), math.tan(0.25)),
+            ([POINT, POINT], [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]], math.inf),
+        ],
+    ]
+    r = np.array([[case[0] for case in row] for row in cases], dtype=float)
+    n = np.array([[case[1] for case in row] for row in cases], dtype=float)
+    expected = np.array([[case[2] for case in row] for row in cases])
+    mu = required_friction(Contacts(r, n))
+    assert mu.shape == (2, 3)
+    np.testing.assert_allclose(mu, expected, rtol=0.0, atol=TOL)
+    for i, j in np.ndindex(2, 3):  # the single-pair path agrees on each
+        assert required_friction(Contacts(r[i, j], n[i, j])) == pytest.approx(mu[i, j], abs=TOL)
+
+
+#: Normals that give different answers as a chord and as one point: squeezing along u = x̂,
+#: μ = max(tan 0.2, tan 0.1) = tan 0.2; at one point, n_1 and n_2 are π − 0.3 apart, so
+#: μ = sin 0.3 / (1 + cos 0.3) = tan 0.15.
+CROSSING = [[-math.cos(0.2), math.sin(0.2), 0.0], [math.cos(0.1), math.sin(0.1), 0.0]]
+
+
+def test_the_coincidence_test_is_relative_to_each_pairs_own_coordinates():
+    """Points are one when closer than 1e-12 (1 + the pair's largest |coordinate|): at the
+    origin 1.5e-12 apart they are a chord (tan 0.2), 0.8e-12 apart one point (tan 0.15); the
+    first pair moved to 2 m from the origin is one point (threshold 3e-12). In a batch each
+    pair keeps its own threshold, however far the others are."""
+    near = [[0.0, 0.0, 0.0], [1.5e-12, 0.0, 0.0]]
+    nearer = [[0.0, 0.0, 0.0], [0.8e-12, 0.0, 0.0]]
+    far = np.add(near, (1.5, 2.0, 0.3)).tolist()
+    for positions, expected in ((near, 0.2), (nearer, 0.15), (far, 0.15)):
+        single = required_friction(Contacts(positions, CROSSING))
+        batched = required_friction(Contacts([positions], [CROSSING]))
+        assert single == pytest.approx(math.tan(expected), abs=TOL)
+        assert batched.shape == (1,) and batched[0] == pytest.approx(math.tan(expected), abs=TOL)
+    mixed = required_friction(Contacts(np.stack([near, far]), np.stack([CROSSING, CROSSING])))
+    np.testing.assert_allclose(mixed, [math.tan(0.2), math.tan(0.15)], rtol=0.0, atol=TOL)

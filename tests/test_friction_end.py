@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+import controllers.friction_end as friction_end_module
 from controllers import (
     LAW_SPECS,
     LAWS,
@@ -150,6 +151,93 @@ def test_admitted_equilibrium_is_monotone_in_the_cone():
     assert not _separated(cap.normals, math.atan(5.0)) and admits_equilibrium(cap, 5.0)
 
 
+def test_the_quick_rejection_holds_when_the_normals_nearly_cancel():
+    """Three contacts 120° apart at polar angle θ = acos 0.3: f = Σ n_i = 0.9 ẑ, shorter than a
+    normal, and each normal has c = n_i · f/|f| = 0.3, so the quick rejection's bound
+    (−c + μ √(1 − c²)) / √(1 + μ²) is −0.01324 at μ = 0.3 (infeasible without an LP) and
+    +0.00501 at μ = 0.32 (no proof). The exact need is cot θ = 0.3 / √0.91 = 0.31449: not
+    admitted at 0.3, admitted at 0.32 (above the LP's bound 0.31486)."""
+    ring = _ring(math.acos(0.3), 0.05)
+    assert _separated(ring.normals, math.atan(0.3)) and not admits_equilibrium(ring, 0.3)
+    assert not _separated(ring.normals, math.atan(0.32)) and admits_equilibrium(ring, 0.32)
+    exact = 0.3 / math.sqrt(0.91)
+    assert exact - LP_TOL <= required_friction(ring) <= exact * LP_FACTOR + LP_TOL
+
+
+def test_a_contact_that_carries_no_load_leaves_the_need_at_zero():
+    """An antipodal pair across x (r = ±0.05 x̂, n = ±x̂) and a third contact on the same
+    sphere at n_3 = (0, 0.6, 0.8): forces 1/2 along ∓x̂ at the pair and none at the third
+    balance without friction, so μ = 0 exactly. f = n_3 is square to the pair's normals: the
+    quick rejection's bound at μ = 0 is 0 there, which proves nothing."""
+    n = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.6, 0.8]])
+    c = Contacts(0.05 * n, n)
+    assert not _separated(c.normals, 0.0)
+    assert required_friction(c) == 0.0 and admits_equilibrium(c, 0.0)
+
+
+def test_the_law_and_its_end_about_the_same_contacts_solve_one_lp(monkeypatch):
+    """A closed loop asks the law, then its end and its phase, about the same contacts: one LP
+    for the three (the last answer is kept); another pad friction is a new question. Three
+    contacts at polar angle 80° (μ = cot 80° = 0.176, no quick rejection at 0.3 or 1)."""
+    ring = _ring(math.radians(80.0), 0.07)
+    admits_equilibrium(ring, 0.5)  # whatever was asked before
+    solve, calls = friction_end_module.linprog, []
+
+    def counting(*args, **kwargs):
+        calls.append(args)
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(friction_end_module, "linprog", counting)
+    assert np.array_equal(friction_end_law(ring), np.zeros((3, 3)))
+    spec = LAW_SPECS["friction_end"]
+    assert spec.ended(ring, {}) and spec.mode(ring, {}) == HOLDING
+    assert len(calls) == 1
+    assert admits_equilibrium(ring, 1.0)
+    assert len(calls) == 2
+
+
+def test_batched_sets_of_three_give_each_set_its_own_answer():
+    """Rings of three at polar angles 90°, 45°, 30° (μ = cot θ: 0, 1, √3) and three contacts on
+    one flat face (+inf), as one batch of three and as a (2, 2) batch: each set's own need
+    (within the LP's bound) and, at μ = 0.3 and 1.01, its own verdict; a single set gives a
+    plain float and a plain bool."""
+    exact = {90.0: 0.0, 45.0: 1.0, 30.0: math.sqrt(3.0)}
+    sets = [_ring(math.radians(theta), 0.05) for theta in exact]
+    flat = Contacts([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], [[0, 0, 1.0]] * 3)
+    row = Contacts(np.stack([c.positions for c in sets]), np.stack([c.normals for c in sets]))
+    mu = required_friction(row)
+    assert mu.shape == (3,)
+    for value, need in zip(mu, exact.values(), strict=True):
+        assert need - LP_TOL <= value <= need * LP_FACTOR + LP_TOL
+    grid = [[sets[0], sets[1]], [sets[2], flat]]
+    square = Contacts(
+        np.array([[c.positions for c in r] for r in grid]),
+        np.array([[c.normals for c in r] for r in grid]),
+    )
+    mu = required_friction(square)
+    assert mu.shape == (2, 2) and mu[0, 0] == 0.0 and mu[1, 1] == math.inf
+    assert 1.0 - LP_TOL <= mu[0, 1] <= LP_FACTOR + LP_TOL
+    assert math.sqrt(3.0) - LP_TOL <= mu[1, 0] <= math.sqrt(3.0) * LP_FACTOR + LP_TOL
+    np.testing.assert_array_equal(admits_equilibrium(square, 0.3), [[True, False], [False, False]])
+    np.testing.assert_array_equal(admits_equilibrium(square, 1.01), [[True, True], [False, False]])
+    np.testing.assert_array_equal(admits_equilibrium(row, 1.01), [True, True, False])
+    assert type(required_friction(sets[1])) is float
+    assert type(admits_equilibrium(sets[1], 1.01)) is bool
+
+
+def test_frictionless_pads_admit_the_frictionless_grasps():
+    """An antipodal pair across x (r = ±0.04 x̂, n = ±x̂) needs μ = 0 exactly, and pads of
+    μ = 0 admit it, alone and in a batch (the boundary is admitted); a negative pad friction is
+    refused, with its value in the message."""
+    n = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    pair = Contacts(0.04 * n, n)
+    assert required_friction(pair) == 0.0 and admits_equilibrium(pair, 0.0) is True
+    both = Contacts(np.stack([0.04 * n, 0.06 * n]), np.stack([n, n]))
+    np.testing.assert_array_equal(admits_equilibrium(both, 0.0), [True, True])
+    with pytest.raises(ValueError, match=r"^pad_friction must be >= 0; got -0.1$"):
+        admits_equilibrium(pair, -0.1)
+
+
 # -- the law -------------------------------------------------------------------------------------
 
 
@@ -185,6 +273,25 @@ def test_the_law_stops_below_the_threshold_and_is_eq25_above():
     ring = _ring(math.radians(80.0))  # μ = cot 80° = 0.176
     assert np.array_equal(friction_end_law(ring), np.zeros((3, 3)))
     assert np.array_equal(friction_end_law(ring, pad_friction=0.15), approx_null_space_law(ring))
+
+
+def test_the_law_passes_damping_and_rcond_to_eq25():
+    """Where it does not hold (pad friction 0; two contacts across x at heights ±0.01, normals
+    x̂ and 0.1 rad from −x̂, μ = 0.27), the law is eq. (25) with the damping and cut-off it is
+    given: A's smallest eigenvalue 1 − cos 0.1 = 0.005 is 0.25 % of its largest (2), so a
+    cut-off of 0.1 (1 %) drops it and 1e-10 keeps it; the three settings give velocities at
+    least 1.3e-3 apart."""
+    c = Contacts(
+        [[0.04, 0.0, 0.01], [-0.04, 0.0, -0.01]],
+        [[1.0, 0.0, 0.0], [-math.cos(0.1), math.sin(0.1), 0.0]],
+    )
+    runs = []
+    for params in ({"damping": 0.05}, {"damping": 0.0}, {"damping": 0.0, "rcond": 0.1}):
+        v = friction_end_law(c, pad_friction=0.0, **params)
+        np.testing.assert_array_equal(v, approx_null_space_law(c, **params))
+        runs.append(v)
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        assert np.abs(runs[a] - runs[b]).max() > 1e-3
 
 
 def _tilted_pair(mu: float) -> Contacts:
