@@ -42,10 +42,11 @@ from graspsim.user_objects import cache_dir
 
 #: CPU seconds the first run on a machine spends compiling every kernel (measured 2026-12-22 on
 #: the shared 2-core machine of docs/results.md: a 50-tick trial from a cold cache against a
-#: warm one, 4.0-4.4 s of CPU, 10-11 s of wall time under a load of 14). A process with a warm
-#: cache pays about 0.5 s of CPU more than before the kernels: numba's import (0.45 s) and the
-#: cached kernels' load.
-FIRST_COMPILE_S = 4.4
+#: warm one, 4.0-4.4 s of CPU, 10-11 s of wall time under a load of 14; with the collision
+#: limit's and the stop check's kernels 5.3-5.4 s against 3.8-4.1 s without them, a load of 5-6).
+#: A process with a warm cache pays about 0.5 s of CPU more than before the kernels: numba's
+#: import (0.45 s) and the cached kernels' load.
+FIRST_COMPILE_S = 5.4
 
 F = TypeVar("F", bound=Callable)
 

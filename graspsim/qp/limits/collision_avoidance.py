@@ -271,11 +271,20 @@ def _narrow_phase(
         distance = geom_distance(model, data, robot[k], world[k], detection, address)
         if distance < detection:
             distances[found] = distance
-            segments[found] = fromto
+            for c in range(6):
+                segments[found, c] = fromto[c]
             pairs[found] = k
             found += 1
-    order = np.argsort(distances[:found], kind="mergesort")[:max_rows]  # stable
-    rows = order.shape[0]
+    # A stable insertion sort by distance (as Python's sort of the pairs was; a few pairs, and
+    # it compiles in a fraction of the time of numpy's mergesort).
+    order = np.empty(found, dtype=np.int64)
+    for i in range(found):
+        j = i
+        while j > 0 and distances[order[j - 1]] > distances[i]:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = i
+    rows = min(found, max_rows)
     which = np.empty(rows, dtype=np.int64)
     witness = np.empty((rows, 3))
     normals = np.empty((rows, 3))
@@ -285,7 +294,7 @@ def _narrow_phase(
         k = pairs[i]
         distance = distances[i]
         which[j] = k
-        witness[j] = segments[i, :3]
+        witness[j, 0], witness[j, 1], witness[j, 2] = segments[i, 0], segments[i, 1], segments[i, 2]
         nx, ny, nz = _normal(distance, segments[i], geom_xpos, robot[k], world[k])
         normals[j, 0], normals[j, 1], normals[j, 2] = nx, ny, nz
         gap = distance - minimum_distance
