@@ -2,14 +2,14 @@
 
 A control tick makes a few hundred numpy calls on 3-vectors and small matrices, each costing
 microseconds of dispatch for nanoseconds of arithmetic (docs/results.md, "Where a trial's time
-goes"). The kernels of sensing, grouping, the contact memory, the task rows and the QP's bounds
-are therefore loops over floats compiled with numba (:func:`kernel`), and so are the collision
-limit's broad and narrow phase, which call MuJoCo's own C function :func:`geom_distance` from
-the compiled loop; each has a readable numpy
-reference in the tests (tests/test_compiled_kernels.py), checked against both the compiled
-function and its Python source (``kernel.py_func``) on random inputs. They compute what numpy
-computed in the same order (:func:`fma` where numpy's small matrix products fuse), so the
-records keep their bits.
+goes"). The kernels of sensing, grouping, the contact memory, the task rows, the QP's bounds,
+the collision limit's broad and narrow phase (the narrow phase calls MuJoCo's own C function,
+:func:`geom_distance`, from the compiled loop) and the stop check are therefore loops over
+floats compiled with numba (:func:`kernel`); each has a readable numpy reference in the tests
+(tests/test_compiled_kernels.py, tests/test_compiled_collision.py), checked against both the
+compiled function and its Python source (``kernel.py_func``) on random inputs. They compute
+what numpy computed in the same order (:func:`fma` where numpy's small matrix products fuse),
+so the records keep their bits.
 
 The compiled code is cached on disk so that only the first run on a machine compiles (about
 :data:`FIRST_COMPILE_S` seconds of CPU for all the kernels; a later process loads them in a
