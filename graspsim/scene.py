@@ -250,6 +250,24 @@ def pad_friction(scene: Scene, friction: float | None) -> Iterator[None]:
         scene.model.geom_friction[pads] = saved
 
 
+@contextlib.contextmanager
+def pad_impedance(scene: Scene, solimp: tuple[float, float, float] | None) -> Iterator[None]:
+    """The fingertip pads' contact impedance, MuJoCo's ``solimp`` (dmin, dmax, width in m), set
+    for the block (None: as modelled), restored afterwards. The pads have contact priority 1, so
+    their impedance is that of every contact they make. A lower impedance is a softer pad: the
+    same force needs more penetration (docs/design.md 1.2.1, the pad's compliance)."""
+    if solimp is None:
+        yield
+        return
+    pads = scene.robot.tip_geoms
+    saved = scene.model.geom_solimp[pads].copy()
+    scene.model.geom_solimp[pads, :3] = solimp
+    try:
+        yield
+    finally:
+        scene.model.geom_solimp[pads] = saved
+
+
 _EMPTY_PREFIX_WARNING = "Attaching a spec with an empty prefix"
 
 

@@ -19,7 +19,7 @@ from graspsim.load_cell_noise import LoadCellNoise, PerturbedLoadCellNoise
 from graspsim.load_cells import raw_readings
 from graspsim.model_files import object_spec, variant_name
 from graspsim.oracle_curvature import oracle_shape_operators
-from graspsim.scene import SceneConfig, build_scene, pad_friction
+from graspsim.scene import SceneConfig, build_scene, pad_friction, pad_impedance
 from graspsim.trial import TrialConfig, TrialObserver, run_trial, scene_for
 from graspsim.trial.run import robot_config
 
@@ -143,6 +143,55 @@ def test_pad_friction_sets_and_restores_the_pads_mu() -> None:
         np.testing.assert_array_equal(scene.model.geom_friction[pads, 0], 0.4)
         np.testing.assert_array_equal(scene.model.geom_friction[pads, 1:], before[:, 1:])
     np.testing.assert_array_equal(scene.model.geom_friction[pads], before)
+
+
+def test_pad_impedance_sets_and_restores_the_pads_solimp() -> None:
+    scene = scene_for("towel_roll")
+    pads = scene.robot.tip_geoms
+    before = scene.model.geom_solimp[pads].copy()
+    with pad_impedance(scene, (0.6, 0.85, 0.002)):
+        np.testing.assert_array_equal(scene.model.geom_solimp[pads, :3], [[0.6, 0.85, 0.002]] * 3)
+        np.testing.assert_array_equal(scene.model.geom_solimp[pads, 3:], before[:, 3:])
+    np.testing.assert_array_equal(scene.model.geom_solimp[pads], before)
+    with pad_impedance(scene, None):
+        np.testing.assert_array_equal(scene.model.geom_solimp[pads], before)
+
+
+def test_a_softer_pad_presses_deeper_for_the_same_force() -> None:
+    """A free 12 g sphere with the pads' solref and solimp pressed on a plane by 0.5 N.
+    MuJoCo's soft contact balances a force F on a body of mass m at the violation
+    r = (1 - d)/d · (F/m) · dmax² τ² ζ² (its regulariser R = (1 - d)/d · 1/m against the
+    reference stiffness k = 1/(dmax² τ² ζ²); d = dmax once r exceeds solimp's width). The
+    stiff pad (dmax 0.95, the pads' τ = 0.03 s, ζ = 1): 1.78 mm; dmax 0.9: 3.37 mm, a ratio of
+    1.90."""
+
+    def depth(solimp: tuple[float, float, float]) -> float:
+        scene = scene_for("towel_roll")
+        pad = int(scene.robot.tip_geoms[0])
+        with pad_impedance(scene, solimp):
+            spec = mujoco.MjSpec()
+            spec.option.timestep = scene.model.opt.timestep
+            body = spec.worldbody.add_body(pos=[0, 0, 0.0125])
+            body.add_freejoint()
+            body.add_geom(
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[0.012, 0, 0],
+                mass=0.012,
+                solref=scene.model.geom_solref[pad],
+                solimp=scene.model.geom_solimp[pad],
+                priority=1,
+            )
+        spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.1])
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        for _ in range(2000):  # 4 s: settled
+            data.xfrc_applied[1, 2] = -(0.5 - 0.012 * 9.81)  # 0.5 N on the plane, weight included
+            mujoco.mj_step(model, data)
+        return 0.012 - float(data.qpos[2])
+
+    stiff, soft = depth((0.9, 0.95, 0.001)), depth((0.7, 0.9, 0.001))
+    assert 1.78e-3 * 0.9 < stiff < 1.78e-3 * 1.15
+    assert 1.90 * 0.9 < soft / stiff < 1.90 * 1.15
 
 
 class _Start(TrialObserver):

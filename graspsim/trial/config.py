@@ -199,6 +199,9 @@ class TrialConfig:
     #: Sliding friction μ of the fingertip pads (their contact priority makes it the contact's μ);
     #: None: the model's (1.0).
     friction: float | None = None
+    #: The pads' contact impedance, MuJoCo's solimp (dmin, dmax, width in m; lower is softer,
+    #: graspsim/scene.py ``pad_impedance``); None: the model's.
+    pad_solimp: tuple[float, float, float] | None = None
     #: Factor on the object's cross-section (x, y: radius), height kept, in the simulated model
     #: and in the model the robot knows from vision (pre-grasp, avoidance, oracle curvature).
     object_scale: float = 1.0
@@ -251,6 +254,19 @@ class TrialConfig:
                 continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.pad_solimp is not None:
+            solimp = tuple(self.pad_solimp)
+            if not (
+                len(solimp) == 3
+                and all(isinstance(v, int | float) and np.isfinite(v) for v in solimp)
+                and 0.0 < solimp[0] <= solimp[1] < 1.0
+                and solimp[2] > 0.0
+            ):
+                raise ValueError(
+                    "pad_solimp must be (dmin, dmax, width) with 0 < dmin <= dmax < 1 and "
+                    f"width > 0, got {self.pad_solimp!r}"
+                )
+            object.__setattr__(self, "pad_solimp", tuple(float(v) for v in solimp))
         if self.servo_lead is not None and self.servo_lead not in SERVO_LEADS:
             raise ValueError(
                 f"servo_lead must be one of {', '.join(SERVO_LEADS)}, got {self.servo_lead!r}"

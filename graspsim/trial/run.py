@@ -27,7 +27,7 @@ from controllers import LAW_SPECS
 from controllers.registry import LawRaised, guarded
 from graspsim.load_cell_noise import PerturbedLoadCellNoise
 from graspsim.model_files import variant_name
-from graspsim.scene import pad_friction
+from graspsim.scene import pad_friction, pad_impedance
 from graspsim.trial.closing import prepare
 from graspsim.trial.config import OBJECT_MAKE_FIELDS, TrialConfig, scene_object
 from graspsim.trial.lift import lift_test
@@ -50,7 +50,7 @@ def run_trial(
     placement_rng, noise_rng = np.random.default_rng(seed).spawn(2)
     robot = TrialRobot(robot_config(config), noise_rng)
     _perturb_load_cells(robot, config, noise_rng)
-    with pad_friction(robot.scene, config.friction):
+    with pad_friction(robot.scene, config.friction), pad_impedance(robot.scene, config.pad_solimp):
         return _run(config, seed, robot, placement_rng, observers, wall)
 
 
