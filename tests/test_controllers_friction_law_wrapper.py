@@ -16,7 +16,8 @@ friction) and both on two opposite faces (so Definition 2 may call them parallel
 * ``TILTED``: r = (±0.1, 0, 1), (0, 0, −1) and the top normals tilted to (±s, 0, c), s = 0.03,
   c = √(1 − s²): a frictionless balance (λ_1 = λ_2, λ_3 = 2 c λ_1; the moments cancel
   pairwise), but the top normals are sin 2a = 2 s c = 0.06 apart: parallel opposition under
-  ``parallel_tol = 0.1``, not under the default 0.01. Eq. (5): v = (I − n_i n_iᵀ)(±0.1, 0, 0) = (±0.1 c², 0, −0.1 s c), 0.
+  ``parallel_tol = 0.1``, not under the default 0.01. Eq. (5):
+v = (I − n_i n_iᵀ)(±0.1, 0, 0) = (±0.1 c², 0, −0.1 s c), 0.
 
 Velocities are compared to 1e-12 (rounding 1e-16 on values of 0.1; the escape's are 0.1-0.15).
 """
