@@ -112,6 +112,14 @@ class TrialRobot:
             self.servo_lead[~arm] = 0.0
         self.schedule = self.new_schedule()
 
+    def new_attempt(self) -> None:
+        """A new attempt (a regrasp's, :mod:`graspsim.trial.regrasp`) starts with empty contact
+        memory and the force schedule light."""
+        cfg = self.config
+        estimates = cfg.curvature == "estimated" and LAW_SPECS[cfg.law].needs_curvature
+        self.contact_memory = ContactMemory(len(FINGERS), cfg.memory_ticks, shapes=estimates)
+        self.schedule = self.new_schedule()
+
     def new_schedule(self) -> ForceSchedule:
         """The balance-scheduled setpoint of an attempt (graspsim/trial/force_schedule.py)."""
         cfg = self.config
