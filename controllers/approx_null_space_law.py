@@ -63,6 +63,11 @@ def ns_projector_apply(normals: Array, y: Array, damping: float = DAMPING, rcond
     return y - tangential(np.broadcast_to(z[..., None, :], y.shape), n)
 
 
+#: The fewest contacts eq. (5') acts on by default of the function (the closed loop's is the
+#: SPEC's ``top_escape_contacts``).
+TOP_ESCAPE_CONTACTS = 2
+
+
 def approx_null_space_law(
     contacts: Contacts,
     *,
@@ -71,6 +76,7 @@ def approx_null_space_law(
     escape: bool = True,
     parallel_tol: float = PARALLEL_TOL,
     top_escape: bool = False,
+    top_escape_contacts: int = TOP_ESCAPE_CONTACTS,
 ) -> Array:
     """Eq. (25): u̇_j = u̇_f + N(Ĵ_f) u̇_m, the law of the paper's experiments (no curvature).
 
@@ -96,13 +102,23 @@ def approx_null_space_law(
     ``escape`` applies eq. (5) in parallel opposition. Returns (..., k, 3).
     ``parallel_tol``: the sine below which normals count as parallel (Definition 2).
     ``top_escape`` (beyond the paper, off by default): eq. (5') replaces the output where one
-    contact is on a top face across the others (Definition 2', controllers/top_face.py).
+    contact is on a top face across the others (Definition 2', controllers/top_face.py), for
+    contact sets of at least ``top_escape_contacts`` contacts.
     """
     _, v_f = force_term(contacts)
     _, y = moment_term(contacts)
     v = v_f + ns_projector_apply(contacts.normals, y, damping, rcond)
     v = with_escape(contacts, v, escape, parallel_tol=parallel_tol)
-    return with_top_face_escape(contacts, v) if top_escape else v
+    return (
+        with_top_face_escape(contacts, v)
+        if _escapes(contacts, top_escape, top_escape_contacts)
+        else v
+    )
+
+
+def _escapes(contacts: Contacts, top_escape: bool, top_escape_contacts: int) -> bool:
+    """Whether eq. (5') may act on ``contacts``: asked for, and enough contacts."""
+    return bool(top_escape) and contacts.normals.shape[-2] >= top_escape_contacts
 
 
 #: The name of what eq. (25) does where eq. (5') acts (:meth:`LawSpec.mode`, the record's mode).
@@ -111,19 +127,23 @@ TOP_FACE_PHASE = "top-face escape (eq. 5')"
 
 def _phase(contacts: Contacts, params: Mapping[str, float | bool]) -> str | None:
     """Eq. (25)'s phase: the top-face escape where it acts, else None (the law's name)."""
-    if params.get("top_escape", False) and top_face_mask(contacts).any():
+    wanted = params.get("top_escape", False)
+    smallest = params.get("top_escape_contacts", TOP_ESCAPE_CONTACTS)
+    if _escapes(contacts, wanted, smallest) and top_face_mask(contacts).any():
         return TOP_FACE_PHASE
     return None
 
 
-#: In the closed loop eq. (25) runs with the top-face escape (design.md section 11): measured no
-#: worse on every experiment of the paper and better on the three-contact towel roll
-#: (docs/results.md, "The top-face escape"); ``--set law_params='{"top_escape": false}'`` runs
-#: the paper's law.
+#: In the closed loop eq. (25) runs with the top-face escape on three contacts (design.md
+#: section 11; docs/results.md, "The top-face escape"): the three-contact towel roll converges
+#: far more often, held and free. On two contacts it helps the held objects but tips more free
+#: rolls and costs an egg grasp, so there the default stays the paper's law
+#: (``--set law_params='{"top_escape_contacts": 2}'`` extends it; ``{"top_escape": false}`` is
+#: the paper's law throughout).
 SPEC = LawSpec(
     "approx_null_space",
     "eq. 25",
     approx_null_space_law,
-    closed_loop_params=MappingProxyType({"top_escape": True}),
+    closed_loop_params=MappingProxyType({"top_escape": True, "top_escape_contacts": 3}),
     phase=_phase,
 )

@@ -119,6 +119,25 @@ def test_the_mode_names_the_escape_only_when_it_is_on():
     )
 
 
+def test_the_closed_loop_escapes_three_contacts_and_leaves_two_to_the_paper():
+    """The spec's closed-loop parameters (top_escape, top_escape_contacts = 3): the trapped
+    tripod gets eq. (5') and its mode; the rim-straddling pair gets eq. (25) as published,
+    unless ``top_escape_contacts`` = 2 is asked for."""
+    spec = LAW_SPECS["approx_null_space"]
+    params = dict(spec.closed_loop_params)
+    assert params == {"top_escape": True, "top_escape_contacts": 3}
+    np.testing.assert_allclose(
+        spec.law(trapped(), **params), [[0, 0, 0], [0, 0, 0], [0, 0.01, 0]], atol=1e-15
+    )
+    assert spec.mode(trapped(), params) == TOP_FACE_PHASE
+    pair = Contacts(np.vstack([SIDE[:1], TOP]), np.vstack([SIDE_N[:1], UP]))
+    np.testing.assert_array_equal(spec.law(pair, **params), approx_null_space_law(pair))
+    assert spec.mode(pair, params) == "approx_null_space"
+    both = {**params, "top_escape_contacts": 2}
+    np.testing.assert_allclose(spec.law(pair, **both), [[0, 0, 0], [-R, 0.01, 0]], atol=1e-15)
+    assert spec.mode(pair, both) == TOP_FACE_PHASE
+
+
 def _top_cap_starts(seed: int, n: int, cylinder: Cylinder) -> np.ndarray:
     """One contact on the top cap within 0.6 R of the axis, two on the upper half of the side,
     0.6π-π apart (the towel roll's trapped starts, design.md section 11)."""
