@@ -126,7 +126,7 @@ def sample_pregrasp(
     ``line_angle`` is the two-contact start's contact-line angle to the major axis (drawn with
     :func:`draw_line_angle` when None). ``tilt``: three contacts, the palm normal's angle to
     the major axis is drawn from a normal distribution (mean, sd) clipped to [low, high] (rad;
-    default Fig. 6a's start, about 1 rad; a regrasp may ask for another, graspsim/trial/regrasp.py).
+    default Fig. 6a's start, about 1 rad; a regrasp may ask for another, graspsim/trial/regrasp/).
     Returns None when no aim was found.
     """
     towards_object = np.asarray(centre[:2], dtype=float) - np.asarray(robot_xy, dtype=float)

@@ -69,7 +69,7 @@ from graspsim.trial.lift import LiftResult
 #: :func:`load_history`'s; ``trace`` in a record is the trace file's name and stays).
 _NESTED = ("history", "lift", "initial_contacts", "final_contacts", "object_motion", "attempts")
 #: The columns of a trial's first attempt (``first_attempt_<field>``) and of
-#: :func:`load_attempts` (graspsim/trial/regrasp.py ``Attempt``).
+#: :func:`load_attempts` (graspsim/trial/regrasp/ ``Attempt``).
 ATTEMPT_FIELDS = {
     "outcome": None,
     "ticks": "Int64",

@@ -79,7 +79,7 @@ def add_curvature_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_regrasps_argument(parser: argparse.ArgumentParser) -> None:
-    """``--regrasps N``: TrialConfig.regrasps (graspsim/trial/regrasp.py)."""
+    """``--regrasps N``: TrialConfig.regrasps (graspsim/trial/regrasp/)."""
     parser.add_argument(
         "--regrasps",
         action=StoreExplicit,

@@ -182,7 +182,7 @@ class TrialConfig:
     support_pad_distance: float = PAD_DISTANCE
     #: Regrasps after an attempt that ended blocked, contact_lost, joint_limit or timeout: open,
     #: back off, place again from a pre-grasp chosen with what the attempt sensed
-    #: (graspsim/trial/regrasp.py); 0 (the paper's procedure): every trial is its first attempt.
+    #: (graspsim/trial/regrasp/); 0 (the paper's procedure): every trial is its first attempt.
     regrasps: int = 0
     # Perturbations (the robustness sweep, experiments/robustness.py). The defaults leave a trial
     # bit for bit as it was; the models are those of graspsim/load_cell_noise.py

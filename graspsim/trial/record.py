@@ -61,7 +61,7 @@ class TrialRecord:
     #: The object's motion during synthesis (graspsim.ground_truth.ObjectMotion; ground truth).
     object_motion: dict = field(default_factory=dict)
     trace: list[dict] = field(default_factory=list, repr=False)
-    #: Every attempt of a trial run with ``regrasps > 0`` (graspsim/trial/regrasp.py
+    #: Every attempt of a trial run with ``regrasps > 0`` (graspsim/trial/regrasp/
     #: ``Attempt.to_json``: outcome, ticks, start and final orientation, reason, approach,
     #: transit ticks, what the planner avoided), first to last; the fields above are the last
     #: attempt's. Empty, and left out of ``to_json``, when the trial ran without regrasps.

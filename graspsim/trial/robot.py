@@ -264,7 +264,7 @@ class TrialRobot:
 
     def drive(self, targets: dict[int, float]) -> None:
         """One tick of joint velocity ``targets`` (variable: rad/s) through the QP with every
-        limit (the regrasp's transit moves, graspsim/trial/regrasp.py)."""
+        limit (the regrasp's transit moves, graspsim/trial/regrasp/)."""
         self.configuration.update(self.q_target)
         self._solve([JointVelocityTask(targets), self.damping])
 
