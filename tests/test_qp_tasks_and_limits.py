@@ -23,7 +23,11 @@ from graspsim.qp.tasks import (
     PadRollingTask,
     PostureTask,
 )
-from graspsim.qp.tasks.normal_admittance import NormalAdmittanceTask, admittance_speed
+from graspsim.qp.tasks.normal_admittance import (
+    NormalAdmittanceTask,
+    admittance_speed,
+    contact_setpoints,
+)
 from graspsim.qp.tasks.pad_rolling import PAD_FRONT
 from graspsim.robot_index import ARM_JOINTS
 from graspsim.scene import build_scene
@@ -54,6 +58,23 @@ def configuration():
     q[robot.actuated(*ARM_JOINTS)] = arm
     config.update(q)
     return config
+
+
+def test_a_contact_the_cells_miss_holds_for_the_reapproach_delay_then_goes_back_in():
+    """Four tracked contacts: sensed (age 0, pressing 0.3 N), missed for 1, 2 and 5 ticks (N = 0).
+    Schedule 0.15 N, nominal 1 N, gain 0.005 m/(N s): with a delay of 1 the contact missed for
+    one tick holds (setpoint 0: speed 0), the others go back in at 0.005 m/s; the sensed one
+    backs off at 0.005 (0.3 - 0.15) = 0.00075 m/s. Without a delay every missed one goes in."""
+    active = np.array([True, False, False, False])
+    age = np.array([0, 1, 2, 5])
+    pressing = np.array([0.3, 0.0, 0.0, 0.0])
+    held = contact_setpoints(active, age, 0.15, 1.0, 1)
+    np.testing.assert_array_equal(held, [0.15, 0.0, 1.0, 1.0])
+    np.testing.assert_allclose(
+        admittance_speed(pressing, held, 0.005, 0.01), [0.00075, 0.0, -0.005, -0.005], atol=1e-15
+    )
+    np.testing.assert_array_equal(contact_setpoints(active, age, 0.15, 1.0, 0), [0.15, 1, 1, 1])
+    np.testing.assert_array_equal(contact_setpoints(active, age, 0.15, 1.0, 2), [0.15, 0, 0, 1])
 
 
 def test_joint_position_limit_box_push_stall_and_clip(configuration):

@@ -47,20 +47,22 @@ FORCE_LOOPS = ("auto", "scheduled", "paper")
 class ForceLoop:
     """A force loop's settings (docs/design.md 1.2.1): the schedule's floor (N; at
     ``force_setpoint`` the schedule is off), the admittance's and the arm-normal task's weights,
-    and where the servos lead (``SERVO_LEADS``)."""
+    and where the servos lead (``SERVO_LEADS``), and for how many ticks a contact the cells
+    stop sensing holds its place before it goes back in (``reapproach_delay``)."""
 
     name: str
     min_force_setpoint: float | None
     admittance_weight: float
     arm_normal_weight: float
     servo_lead: str
+    reapproach_delay: int = 0
 
 
 #: The presets: "scheduled", designed on free towel rolls (docs/results.md, "The object standing
 #: free"), and "paper", the loop the held experiments' figures and references were measured with
 #: (its floor None: the trial's ``force_setpoint``, so no schedule).
 FORCE_LOOP_PRESETS = {
-    "scheduled": ForceLoop("scheduled", 0.15, 1000.0, 1.0, "none"),
+    "scheduled": ForceLoop("scheduled", 0.15, 1000.0, 1.0, "none", reapproach_delay=1),
     "paper": ForceLoop("paper", None, 10.0, 0.0, "all"),
 }
 #: Slowest control rate accepted (Hz).
@@ -153,6 +155,11 @@ class TrialConfig:
     #: on the "arm" only (the fingers, which regulate the normal force, get none) or "none";
     #: None: the force loop's ("none" scheduled, "all" paper).
     servo_lead: str | None = None
+    #: Ticks a tracked contact that the cells stop sensing holds its place along its normal
+    #: before it goes back in at the nominal setpoint's speed (a pad contact that flickers for a
+    #: tick is not pushed in; docs/design.md 1.2.1); None: the force loop's (1 scheduled, 0
+    #: paper).
+    reapproach_delay: int | None = None
     admittance_gain: float = 0.005
     speed_gain: float = 0.03
     speed_cap: float = 0.02
@@ -254,6 +261,14 @@ class TrialConfig:
                 continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.reapproach_delay is not None and not (
+            isinstance(self.reapproach_delay, int)
+            and not isinstance(self.reapproach_delay, bool)
+            and self.reapproach_delay >= 0
+        ):
+            raise ValueError(
+                f"reapproach_delay must be an integer >= 0, got {self.reapproach_delay!r}"
+            )
         if self.pad_solimp is not None:
             solimp = tuple(self.pad_solimp)
             if not (
@@ -310,6 +325,7 @@ class TrialConfig:
             "admittance_weight": self.admittance_weight,
             "arm_normal_weight": self.arm_normal_weight,
             "servo_lead": self.servo_lead,
+            "reapproach_delay": self.reapproach_delay,
         }
         values = {
             key: (value if value is not None else getattr(preset, key))

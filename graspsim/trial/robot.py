@@ -40,6 +40,7 @@ from graspsim.qp.tasks import (
     PadRollingTask,
     PostureTask,
     admittance_speed,
+    contact_setpoints,
 )
 from graspsim.robot_index import ARM_JOINTS, FINGERS
 from graspsim.scene import Scene, SceneConfig, build_scene
@@ -221,10 +222,12 @@ class TrialRobot:
         normals = memory.normals[tracked]
         pressing = np.where(sensed.active, sensed.normal_force, 0.0)[tracked]
         if squeeze is None:
-            # A lost contact goes back in at the nominal setpoint's speed, however light the
-            # schedule keeps the touching ones.
-            setpoints = np.where(
-                sensed.active[tracked], self.schedule.effective, cfg.force_setpoint
+            setpoints = contact_setpoints(
+                sensed.active[tracked],
+                memory.age[tracked],
+                self.schedule.effective,
+                cfg.force_setpoint,
+                self.loop.reapproach_delay,
             )
             speeds = admittance_speed(
                 pressing, setpoints, cfg.admittance_gain, cfg.normal_speed_cap

@@ -5,7 +5,11 @@ from graspsim.qp.tasks.base import Objective, Residual, Task
 from graspsim.qp.tasks.contact_tracking import ContactTrackingTask
 from graspsim.qp.tasks.damping import DampingTask
 from graspsim.qp.tasks.joint_velocity import JointVelocityTask
-from graspsim.qp.tasks.normal_admittance import NormalAdmittanceTask, admittance_speed
+from graspsim.qp.tasks.normal_admittance import (
+    NormalAdmittanceTask,
+    admittance_speed,
+    contact_setpoints,
+)
 from graspsim.qp.tasks.pad_rolling import PAD_FRONT, PadRollingTask
 from graspsim.qp.tasks.posture import PostureTask
 
@@ -22,4 +26,5 @@ __all__ = [
     "Residual",
     "Task",
     "admittance_speed",
+    "contact_setpoints",
 ]

@@ -15,6 +15,18 @@ def admittance_speed(force: np.ndarray, setpoint: float, gain: float, cap: float
     return np.clip(gain * (force - setpoint), -cap, cap)
 
 
+def contact_setpoints(
+    active: np.ndarray, age: np.ndarray, effective: float, nominal: float, delay: int
+) -> np.ndarray:
+    """The setpoint ``N*`` of each tracked contact: the schedule's ``effective`` one where the
+    cells sense it; where they do not (``age`` ticks since they last did), 0 for the first
+    ``delay`` ticks (with ``N = 0`` the admittance then holds the pad where it is, so a contact
+    that flickers for a tick is not pushed in), then ``nominal`` (it goes back in at the nominal
+    setpoint's speed, however light the schedule keeps the touching ones)."""
+    lost = np.where(age <= delay, 0.0, nominal)
+    return np.where(active, effective, lost)
+
+
 class NormalAdmittanceTask(Task):
     """Force regulation along each contact normal by admittance.
 
