@@ -69,3 +69,33 @@ def robot_pin():
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
+
+
+def _place_hand(scene, kinematics, palm, inner: float):
+    """The robot of ``scene`` with its palm at ``palm`` (a pin.SE3, by the arm's IK) and every
+    finger's inner joint at ``inner`` (rad): the state in ``scene.data`` (kinematics done) and
+    its QP ``Configuration``."""
+    from graspsim.posing import arm_configuration_for_palm
+    from graspsim.qp import Configuration
+    from graspsim.robot_index import ARM_JOINTS, FINGERS
+
+    robot = scene.robot
+    inner_vars = robot.actuated(*(f"{f}_inner" for f in FINGERS))
+    x = np.zeros(robot.n_actuated)
+    x[inner_vars] = inner
+    hand = (robot.coupling @ x)[len(ARM_JOINTS) :]
+    arm, error = arm_configuration_for_palm(kinematics, palm, hand)
+    assert error < 1e-4
+    q = x.copy()
+    q[robot.actuated(*ARM_JOINTS)] = arm
+    scene.data.qpos[robot.robot_qpos] = robot.coupling @ q
+    mujoco.mj_kinematics(scene.model, scene.data)
+    config = Configuration(kinematics, robot, scene.model, scene.data, dt=0.02)
+    config.update(q)
+    return config
+
+
+@pytest.fixture(scope="session")
+def place_hand():
+    """:func:`_place_hand`: pose the hand over a scene's object or table (the limits' tests)."""
+    return _place_hand

@@ -12,33 +12,14 @@ import pinocchio as pin
 import pytest
 
 from graspsim.kinematics import RobotKinematics
-from graspsim.posing import arm_configuration_for_palm, look_at_rotation
-from graspsim.qp import Configuration
+from graspsim.posing import look_at_rotation
 from graspsim.qp.limits import avoidance_for_scene
 from graspsim.qp.limits.collision_avoidance import CollisionAvoidanceLimit
-from graspsim.robot_index import ARM_JOINTS, FINGERS
 from graspsim.scene import SceneConfig, build_scene
 
 
-def _place(scene, kinematics, palm: pin.SE3, inner: float) -> Configuration:
-    robot = scene.robot
-    inner_vars = robot.actuated(*(f"{f}_inner" for f in FINGERS))
-    x = np.zeros(robot.n_actuated)
-    x[inner_vars] = inner
-    hand = (robot.coupling @ x)[len(ARM_JOINTS) :]
-    arm, error = arm_configuration_for_palm(kinematics, palm, hand)
-    assert error < 1e-4
-    q = x.copy()
-    q[robot.actuated(*ARM_JOINTS)] = arm
-    scene.data.qpos[robot.robot_qpos] = robot.coupling @ q
-    mujoco.mj_kinematics(scene.model, scene.data)
-    config = Configuration(kinematics, robot, scene.model, scene.data, dt=0.02)
-    config.update(q)
-    return config
-
-
 @pytest.fixture(scope="module")
-def close_to_the_roll():
+def close_to_the_roll(place_hand):
     """Palm down over the towel roll's top face, fingers curled so that their links lead,
     lowered in 5 mm steps until at least four pairs are within the detection distance."""
     scene = build_scene(SceneConfig(object="towel_roll"))
@@ -49,7 +30,7 @@ def close_to_the_roll():
             look_at_rotation(np.array([0.0, 0.0, -1.0])),
             np.array([*scene.config.object_xy, 0.20 + height]),
         )
-        config = _place(scene, kinematics, palm, 2.2)
+        config = place_hand(scene, kinematics, palm, 2.2)
         if len(_exact(limit, scene.data, limit.detection_distance)) >= 4:
             return scene, kinematics, config
     raise AssertionError("no placement brings four pairs within the detection distance")
@@ -94,7 +75,7 @@ def test_the_broad_phase_keeps_every_pair_within_the_detection_distance(close_to
         mujoco.mj_kinematics(scene.model, data)
 
 
-def test_rows_are_the_nearest_pairs_each_a_damper(close_to_the_roll):
+def test_rows_are_the_nearest_pairs_each_a_damper(close_to_the_roll, place_hand):
     scene, kinematics, config = close_to_the_roll
     rows = 2
     limit = avoidance_for_scene(scene, kinematics, max_rows=rows, gain=0.5)
@@ -120,7 +101,7 @@ def test_rows_are_the_nearest_pairs_each_a_damper(close_to_the_roll):
             np.testing.assert_allclose(inequalities.matrix[i], normal @ jac, atol=1e-9)
     # far from everything: no rows, and no names
     far = build_scene(SceneConfig(object="towel_roll"))
-    far_config = _place(
+    far_config = place_hand(
         far,
         kinematics,
         pin.SE3(look_at_rotation(np.array([0.0, 0.0, -1.0])), np.array([0.3, -0.4, 0.6])),

@@ -11,32 +11,14 @@ import pinocchio as pin
 import pytest
 
 from graspsim.kinematics import RobotKinematics
-from graspsim.posing import arm_configuration_for_palm, look_at_rotation
-from graspsim.qp import Configuration
+from graspsim.posing import look_at_rotation
 from graspsim.qp.limits import SupportPlaneLimit, support_for_scene
 from graspsim.qp.limits.support_plane import hand_geoms, lowest_point, palm_body
 from graspsim.qp.tasks import JointVelocityTask
-from graspsim.robot_index import ARM_JOINTS, FINGERS
+from graspsim.robot_index import FINGERS
 from graspsim.scene import SceneConfig, build_scene
 from graspsim.trial.config import TrialConfig
 from graspsim.trial.robot import TrialRobot
-
-
-def _place(scene, kinematics, palm: pin.SE3, inner: float) -> Configuration:
-    robot = scene.robot
-    inner_vars = robot.actuated(*(f"{f}_inner" for f in FINGERS))
-    x = np.zeros(robot.n_actuated)
-    x[inner_vars] = inner
-    hand = (robot.coupling @ x)[len(ARM_JOINTS) :]
-    arm, error = arm_configuration_for_palm(kinematics, palm, hand)
-    assert error < 1e-4
-    q = x.copy()
-    q[robot.actuated(*ARM_JOINTS)] = arm
-    scene.data.qpos[robot.robot_qpos] = robot.coupling @ q
-    mujoco.mj_kinematics(scene.model, scene.data)
-    config = Configuration(kinematics, robot, scene.model, scene.data, dt=0.02)
-    config.update(q)
-    return config
 
 
 def _palm_over_the_table(height: float) -> pin.SE3:
@@ -45,14 +27,14 @@ def _palm_over_the_table(height: float) -> pin.SE3:
 
 
 @pytest.fixture(scope="module")
-def low_over_the_table():
+def low_over_the_table(place_hand):
     """Fingers half curled, lowered in 5 mm steps until three geoms are within the detection
     distance of the top."""
     scene = build_scene(SceneConfig(object="towel_roll"))
     kinematics = RobotKinematics()
     limit = support_for_scene(scene, kinematics)
     for height in np.arange(0.20, 0.0, -0.005):
-        config = _place(scene, kinematics, _palm_over_the_table(height), 1.2)
+        config = place_hand(scene, kinematics, _palm_over_the_table(height), 1.2)
         if len(limit.distances(scene.data)) >= 3:
             return scene, kinematics, config
     raise AssertionError("no placement brings three geoms within the detection distance")
@@ -202,7 +184,7 @@ def test_trial_robot_off_by_default_and_the_hands_top_pairs_moved_to_the_plane()
         TrialConfig(support_pad_distance=0.05)
 
 
-def test_rows_the_plane_holds_are_not_counted_for_blocked():
+def test_rows_the_plane_holds_are_not_counted_for_blocked(place_hand):
     """A hand driven straight down onto the table: the plane holds it, the QP's solution keeps
     its rows at their bound, and ``avoidance_rows`` (what ``blocked`` counts) leaves them out."""
     robot = TrialRobot(
@@ -210,7 +192,7 @@ def test_rows_the_plane_holds_are_not_counted_for_blocked():
     )
     scene, kinematics = robot.scene, robot.kin
     for height in np.arange(0.20, 0.0, -0.005):
-        config = _place(scene, kinematics, _palm_over_the_table(height), 1.2)
+        config = place_hand(scene, kinematics, _palm_over_the_table(height), 1.2)
         if any(
             d < robot.support.clearance[k] + 1e-4 for d, k, _ in robot.support.distances(scene.data)
         ):
