@@ -232,40 +232,38 @@ def _scale_object(spec: mujoco.MjSpec, body: str, radius_scale: float, mass_scal
 
 
 @contextlib.contextmanager
-def pad_friction(scene: Scene, friction: float | None) -> Iterator[None]:
-    """The fingertip pads' sliding friction μ set to ``friction`` for the block (None: as
-    modelled), restored afterwards (the compiled scene is shared by the trials of a process).
-
-    The pads have contact priority 1, so their μ is the μ of every contact they make (object and
-    table); the torsional and rolling coefficients are kept."""
-    if friction is None:
+def _pads_set(scene: Scene, array: np.ndarray, columns: slice, values) -> Iterator[None]:
+    """``array[pads, columns] = values`` for the block, the pads' rows restored afterwards (the
+    compiled scene is shared by the trials of a process); ``values`` None: as modelled."""
+    if values is None:
         yield
         return
     pads = scene.robot.tip_geoms
-    saved = scene.model.geom_friction[pads].copy()
-    scene.model.geom_friction[pads, 0] = friction
+    saved = array[pads].copy()
+    array[pads, columns] = values
     try:
         yield
     finally:
-        scene.model.geom_friction[pads] = saved
+        array[pads] = saved
 
 
-@contextlib.contextmanager
-def pad_impedance(scene: Scene, solimp: tuple[float, float, float] | None) -> Iterator[None]:
+def pad_friction(scene: Scene, friction: float | None) -> contextlib.AbstractContextManager:
+    """The fingertip pads' sliding friction μ set to ``friction`` for the block (None: as
+    modelled), restored afterwards.
+
+    The pads have contact priority 1, so their μ is the μ of every contact they make (object and
+    table); the torsional and rolling coefficients are kept."""
+    return _pads_set(scene, scene.model.geom_friction, slice(0, 1), friction)
+
+
+def pad_impedance(
+    scene: Scene, solimp: tuple[float, float, float] | None
+) -> contextlib.AbstractContextManager:
     """The fingertip pads' contact impedance, MuJoCo's ``solimp`` (dmin, dmax, width in m), set
     for the block (None: as modelled), restored afterwards. The pads have contact priority 1, so
     their impedance is that of every contact they make. A lower impedance is a softer pad: the
     same force needs more penetration (docs/design.md 1.2.1, the pad's compliance)."""
-    if solimp is None:
-        yield
-        return
-    pads = scene.robot.tip_geoms
-    saved = scene.model.geom_solimp[pads].copy()
-    scene.model.geom_solimp[pads, :3] = solimp
-    try:
-        yield
-    finally:
-        scene.model.geom_solimp[pads] = saved
+    return _pads_set(scene, scene.model.geom_solimp, slice(0, 3), solimp)
 
 
 _EMPTY_PREFIX_WARNING = "Attaching a spec with an empty prefix"
