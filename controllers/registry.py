@@ -38,37 +38,61 @@ worker on another machine runs the file the driver checked without having it on 
 (the file must then import only what is installed there); a ``module:NAME`` or an installed law
 must be importable on every worker.
 
+The registry's parts: its errors (controllers/law_errors.py), references to laws of one's own
+(law_references.py), the checks before a trial (law_checks.py) and the guard during one
+(law_guard.py); their public names are importable from here.
+
 Pure Python and numpy: nothing of graspsim or MuJoCo.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import functools
-import hashlib
-import importlib
 import importlib.metadata
-import inspect
-import math
 import os
 import re
-import sys
-import traceback
-import types
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-import numpy as np
-
 from controllers.approx_null_space_law import SPEC as APPROX_NULL_SPACE
-from controllers.contacts import Contacts
 from controllers.force_law import SPEC as FORCE
 from controllers.friction_end import SPEC as FRICTION_END
+from controllers.law_checks import (
+    TANGENT_TOL,
+    check_contacts,
+    check_law_params,
+    check_on_test_contacts,
+    velocity_problem,
+)
+from controllers.law_errors import LawError, LawRaised, UnknownLaw, _describe
+from controllers.law_guard import guarded
+from controllers.law_references import (
+    REFERENCE_FORMS,
+    _as_spec,
+    _split,
+    is_reference,
+    load_reference,
+)
 from controllers.law_spec import Law, LawSpec
 from controllers.moment_law import SPEC as MOMENT
 from controllers.null_space_law import SPEC as NULL_SPACE
-from controllers.surfaces import Ellipsoid
 from controllers.switching_law import SPEC as SWITCHING
+
+__all__ = [
+    "BUILTIN_SPECS",
+    "ENTRY_POINT_GROUP",
+    "LAWS",
+    "LAW_SPECS",
+    "REFERENCE_FORMS",
+    "TANGENT_TOL",
+    "LawError",
+    "LawRaised",
+    "LawRegistry",
+    "UnknownLaw",
+    "check_contacts",
+    "guarded",
+    "is_reference",
+    "velocity_problem",
+]
 
 #: The entry-point group through which an installed package registers laws by name.
 ENTRY_POINT_GROUP = "graspsim.laws"
@@ -82,233 +106,6 @@ BUILTIN_SPECS: tuple[LawSpec, ...] = (
     APPROX_NULL_SPACE,
     FRICTION_END,
 )
-#: A law's velocities count as tangent when every |v_i · n_i| is at most this times the largest
-#: |v_i| (plus 1e-12): the paper's laws are tangent to 1e-12.
-TANGENT_TOL = 1e-6
-#: What the one-line errors say a reference looks like.
-REFERENCE_FORMS = "MODULE:NAME or PATH.py:NAME"
-
-_IDENTIFIER = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
-
-
-class LawError(ValueError):
-    """A law that cannot be used: it cannot be loaded, is not a law, its parameters do not
-    match its signature, or it fails the checks on the test contacts. One line."""
-
-    def __init__(self, message: str) -> None:
-        super().__init__(_one_line(message))
-
-
-class UnknownLaw(LawError, KeyError):
-    """A name that is neither built in, nor installed, nor a reference."""
-
-    def __str__(self) -> str:
-        return str(self.args[0])
-
-
-class LawRaised(RuntimeError):
-    """The law raised (or returned unusable velocities) while a trial ran it. ``calls``: how
-    many times the guarded law had been called in this trial, the failing call included."""
-
-    def __init__(self, message: str, calls: int = 0) -> None:
-        super().__init__(_one_line(message))
-        self.calls = calls
-
-
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
-
-
-def is_reference(law: str) -> bool:
-    """Whether ``law`` is a reference to a law of one's own (``MODULE:NAME``, ``PATH.py:NAME``)
-    rather than a name."""
-    return isinstance(law, str) and ":" in law
-
-
-def _split(law: str) -> tuple[str, str, bool]:
-    """``(module or path, NAME, whether it is a file)`` of a reference; LawError if malformed."""
-    where, _, name = law.rpartition(":")
-    is_file = where.endswith(".py") or "/" in where or "\\" in where
-    if not where or not _IDENTIFIER.match(name):
-        raise LawError(
-            f"law {law!r}: a reference is {REFERENCE_FORMS}, NAME a Python name (a LawSpec or a "
-            "law function defined there)"
-        )
-    if not is_file and not _IDENTIFIER.match(where):
-        raise LawError(
-            f"law {law!r}: {where!r} is neither a module name nor a .py file "
-            f"(a reference is {REFERENCE_FORMS})"
-        )
-    return where, name, is_file
-
-
-def _where(error: BaseException, skip: str | None = None) -> str:
-    """`` (file.py:line)``: the innermost frame of ``error``'s traceback (outside ``skip``)."""
-    frames = [
-        f
-        for f in traceback.extract_tb(error.__traceback__)
-        if f.filename != skip and not f.filename.startswith("<frozen")
-    ]
-    if isinstance(error, SyntaxError) and error.filename:
-        return f" ({Path(error.filename).name}:{error.lineno})"
-    if not frames:
-        return ""
-    return f" ({Path(frames[-1].filename).name}:{frames[-1].lineno})"
-
-
-def _describe(error: BaseException) -> str:
-    """``Type: message (file.py:line)`` of an exception."""
-    if isinstance(error, SyntaxError):
-        return f"SyntaxError: {error.msg}{_where(error)}"
-    message = str(error)
-    return f"{type(error).__name__}{': ' + message if message else ''}{_where(error, __file__)}"
-
-
-def _as_spec(value: object, name: str, what: str) -> LawSpec:
-    """``value`` as a LawSpec: a LawSpec, or a function (which gets a spec with defaults)."""
-    if isinstance(value, LawSpec):
-        if not callable(value.law):
-            raise LawError(
-                f"{what}: its LawSpec's law is a {type(value.law).__name__}, not a function"
-            )
-        _signature(value.law, what)
-        return value
-    if not callable(value) or isinstance(value, type):
-        raise LawError(
-            f"{what} is of type {type(value).__name__}, not a law (a LawSpec, or a function "
-            "law(contacts, **params) -> (k, 3) velocities)"
-        )
-    _signature(value, what)
-    label = getattr(value, "__name__", name)
-    return LawSpec(label if _IDENTIFIER.match(label) else name, "one's own", value)
-
-
-def _signature(law: Callable, what: str) -> inspect.Signature:
-    """The law's signature; LawError unless it can be called with the contacts alone."""
-    try:
-        signature = inspect.signature(law)
-    except (TypeError, ValueError):
-        raise LawError(
-            f"{what}: its signature cannot be read (a law is a Python function)"
-        ) from None
-    positional_only = [
-        p
-        for p in list(signature.parameters.values())[1:]
-        if p.kind is inspect.Parameter.POSITIONAL_ONLY and p.default is inspect.Parameter.empty
-    ]
-    try:
-        signature.bind_partial(object())
-        if positional_only:
-            raise TypeError
-    except TypeError:
-        raise LawError(
-            f"{what}: law{signature} cannot be called as law(contacts): a law takes the contacts "
-            "as its one positional argument and its parameters by keyword"
-        ) from None
-    return signature
-
-
-def _parameters(law: Callable) -> tuple[dict[str, object], bool]:
-    """The law's parameters (name -> default, ``inspect.Parameter.empty`` when required) and
-    whether it takes any keyword (``**params``)."""
-    params = list(inspect.signature(law).parameters.values())
-    accepted: dict[str, object] = {}
-    any_keyword = False
-    first = True
-    for p in params:
-        if p.kind is inspect.Parameter.VAR_KEYWORD:
-            any_keyword = True
-        elif p.kind is inspect.Parameter.KEYWORD_ONLY:
-            accepted[p.name] = p.default
-        elif p.kind is inspect.Parameter.POSITIONAL_OR_KEYWORD:
-            if first:  # the contacts
-                first = False
-            else:
-                accepted[p.name] = p.default
-        elif p.kind is inspect.Parameter.POSITIONAL_ONLY:
-            first = False
-    return accepted, any_keyword
-
-
-def check_contacts(needs_curvature: bool = False, batch: bool = False) -> list[Contacts]:
-    """The small contact sets a law of one's own is checked on: 2 and 3 contacts at fixed
-    random points of an ellipsoid (semi-axes 0.6, 0.8, 1; positions of the size a trial's law
-    sees, divided by the grasp size), with its shape operators when the law needs curvature.
-    ``batch``: the same sets stacked (2, k, 3), as the kinematic simulator calls a law."""
-    surface = Ellipsoid((0.6, 0.8, 1.0))
-    sets = []
-    for k in (2, 3):
-        points = surface.sample(np.random.default_rng(k), (2, k))
-        contacts = surface.contacts(points, needs_curvature)
-        if batch:
-            sets.append(contacts)
-            continue
-        for b in range(points.shape[0]):
-            s = None if contacts.shape_operators is None else contacts.shape_operators[b]
-            sets.append(Contacts._trusted(contacts.positions[b], contacts.normals[b], s))
-    return sets
-
-
-def velocity_problem(velocities: object, contacts: Contacts) -> str | None:
-    """What is wrong with a law's output for ``contacts`` (wrong shape, non-finite, not
-    tangent), or None."""
-    shape = contacts.positions.shape
-    try:
-        v = np.asarray(velocities, dtype=np.float64)
-    except (TypeError, ValueError):
-        return f"returns a {type(velocities).__name__}, not an array of {shape} velocities"
-    if v.shape != shape:
-        return f"returns shape {v.shape} for {contacts.k} contacts, not {shape} (k, 3)"
-    if not np.isfinite(v).all():
-        return f"returns non-finite velocities ({v[~np.isfinite(v)][0]}) for {contacts.k} contacts"
-    normal = np.abs(np.sum(v * contacts.normals, axis=-1))
-    scale = float(np.max(np.linalg.norm(v, axis=-1), initial=0.0))
-    if float(normal.max()) > TANGENT_TOL * scale + 1e-12:
-        return (
-            f"returns velocities not tangent to the contacts (|v_i · n_i| up to "
-            f"{float(normal.max()):.3g} for speeds up to {scale:.3g}, {contacts.k} contacts): a "
-            "law slides the contacts along the surface, v_i · n_i = 0"
-        )
-    return None
-
-
-def guarded(spec: LawSpec, check_output: bool = False) -> LawSpec:
-    """``spec`` with its law and phase raising :class:`LawRaised` (the message, where it was
-    raised, and the call count) instead of whatever they raise; with ``check_output`` (a law of
-    one's own) also when the law returns velocities of the wrong shape or not finite, and its
-    output as a float array."""
-    law, phase = spec.law, spec.phase
-    name = spec.name
-    calls = 0
-
-    @functools.wraps(law)
-    def guarded_law(contacts: Contacts, /, **params: float | bool) -> np.ndarray:
-        nonlocal calls
-        calls += 1
-        try:
-            velocities = law(contacts, **params)
-        except Exception as error:
-            raise LawRaised(f"the {name} law raised {_describe(error)}", calls) from error
-        if not check_output:
-            return velocities
-        try:
-            v = np.asarray(velocities, dtype=np.float64)
-        except (TypeError, ValueError):
-            v = None
-        if v is None or v.shape != contacts.positions.shape or not np.isfinite(v).all():
-            problem = velocity_problem(velocities, contacts) or "returns unusable velocities"
-            raise LawRaised(f"the {name} law {problem}", calls)
-        return v
-
-    @functools.wraps(phase)
-    def guarded_phase(contacts: Contacts, params: Mapping[str, float | bool]) -> str | None:
-        try:
-            return phase(contacts, params)
-        except Exception as error:
-            message = f"the {name} law's phase raised {_describe(error)}"
-            raise LawRaised(message, calls + 1) from error
-
-    return dataclasses.replace(spec, law=guarded_law, phase=guarded_phase)
 
 
 class LawRegistry(Mapping[str, LawSpec]):
@@ -430,60 +227,7 @@ class LawRegistry(Mapping[str, LawSpec]):
         return _as_spec(value, law, what)
 
     def _load_reference(self, law: str) -> LawSpec:
-        where, name, is_file = _split(law)
-        module = self._load_file(law, where) if is_file else self._import(law, where)
-        value: object = module
-        for part in name.split("."):
-            if not hasattr(value, part):
-                defined = sorted(
-                    key
-                    for key, item in vars(module).items()
-                    if not key.startswith("_")
-                    and (
-                        isinstance(item, LawSpec)
-                        or (inspect.isfunction(item) and item.__module__ == module.__name__)
-                    )
-                )
-                hint = f" (it defines {', '.join(defined)})" if defined else ""
-                raise LawError(f"law {law!r}: {where} has no {name!r}{hint}")
-            value = getattr(value, part)
-        return _as_spec(value, name.split(".")[-1], f"law {law!r}: {name}")
-
-    def _import(self, law: str, module: str) -> types.ModuleType:
-        try:
-            return importlib.import_module(module)
-        except Exception as error:
-            raise LawError(f"law {law!r}: cannot import {module}: {_describe(error)}") from None
-
-    def _load_file(self, law: str, where: str) -> types.ModuleType:
-        path = str(Path(where))
-        source = self._shipped.get(path)
-        if source is None:
-            try:
-                source = Path(path).read_text()
-            except FileNotFoundError:
-                raise LawError(f"law {law!r}: no such file {path}") from None
-            except (OSError, UnicodeDecodeError) as error:
-                reason = getattr(error, "strerror", None) or error
-                raise LawError(f"law {law!r}: cannot read {path}: {reason}") from None
-        digest = hashlib.sha256(f"{path}\0{source}".encode()).hexdigest()[:12]
-        stem = re.sub(r"\W", "_", Path(path).stem)
-        module_name = f"_graspsim_law_{stem}_{digest}"
-        if module_name in sys.modules:
-            module = sys.modules[module_name]
-        else:
-            module = types.ModuleType(module_name)
-            module.__file__ = path
-            sys.modules[module_name] = module
-            try:
-                exec(compile(source, path, "exec"), module.__dict__)
-            except BaseException as error:
-                del sys.modules[module_name]
-                if not isinstance(error, Exception):
-                    raise
-                raise LawError(f"law {law!r}: cannot import {path}: {_describe(error)}") from None
-        self._sources[path] = source
-        return module
+        return load_reference(law, self._shipped, self._sources)
 
     # -- checks -----------------------------------------------------------------------------
 
@@ -492,37 +236,8 @@ class LawRegistry(Mapping[str, LawSpec]):
         its default, and every parameter without a default is given (by ``params`` or the
         spec's ``closed_loop_params``)."""
         spec = self.resolve(law)
-        accepted, any_keyword = _parameters(spec.law)
         shown = law if self.is_builtin(law) or not is_reference(law) else f"{spec.name} ({law})"
-        merged = {**spec.closed_loop_params, **params}
-        for name, value in merged.items():
-            if name not in accepted:
-                if any_keyword:
-                    continue
-                raise LawError(
-                    f"law_params: the {shown} law takes "
-                    f"{', '.join(accepted) or 'no parameters'}, not {name!r}"
-                )
-            default = accepted[name]
-            if isinstance(default, bool):
-                fits = isinstance(value, bool)
-            elif isinstance(default, int | float):
-                fits = isinstance(value, int | float) and not isinstance(value, bool)
-                fits = fits and math.isfinite(value)
-            else:
-                fits = True
-            if not fits:
-                raise LawError(
-                    f"law_params: {name} of the {shown} law must be like its default "
-                    f"{default!r}, got {value!r}"
-                )
-        required = [n for n, d in accepted.items() if d is inspect.Parameter.empty]
-        missing = [n for n in required if n not in merged]
-        if missing:
-            raise LawError(
-                f"law_params: the {shown} law needs {', '.join(missing)} (no default): give "
-                f"them, e.g. --set law_params='{{\"{missing[0]}\": ...}}'"
-            )
+        check_law_params(spec, shown, params)
 
     def check(self, law: str, params: Mapping[str, object], batch: bool = False) -> None:
         """LawError unless ``law`` loads, ``params`` match its signature
@@ -538,27 +253,8 @@ class LawRegistry(Mapping[str, LawSpec]):
         if key in self._checked:
             return
         spec = self.resolve(law)
-        merged = {**spec.closed_loop_params, **params}
         shown = f"law {law!r}" if is_reference(law) else f"the {law} law"
-        for contacts in check_contacts(spec.needs_curvature, batch):
-            where = f"{contacts.k} contacts" + (", batched (2, k, 3)" if batch else "")
-            try:
-                velocities = spec.law(contacts, **merged)
-            except Exception as error:
-                raise LawError(
-                    f"{shown} raises {_describe(error)} on the test contacts ({where})"
-                ) from None
-            problem = velocity_problem(velocities, contacts)
-            if problem is not None:
-                raise LawError(f"{shown} {problem}" + (" (batched)" if batch else ""))
-            if batch:
-                continue
-            try:
-                spec.phase(contacts, merged)
-            except Exception as error:
-                raise LawError(
-                    f"{shown}: its phase raises {_describe(error)} on the test contacts"
-                ) from None
+        check_on_test_contacts(spec, shown, params, batch)
         self._checked.add(key)
 
     # -- labels and other processes ---------------------------------------------------------
