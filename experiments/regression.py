@@ -24,6 +24,7 @@ each (:mod:`graspsim.batch.planted`).
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import sys
@@ -44,11 +45,13 @@ from graspsim.cli.config_flags import add_config_arguments
 from graspsim.cli.flags import add_executor_arguments, add_workers_argument, executor_from_args
 from graspsim.cli.parser import OneLineParser, output_path, positive_int
 from graspsim.files import write_json
+from graspsim.trial import TrialConfig
 
 DEFAULT_OUT = Path("out/regression")
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> OneLineParser:
+    """The command's flags (``python -m experiments.regression --help``)."""
     parser = OneLineParser(
         prog="python -m experiments.regression",
         description="The portable regression of the experiments' results: reduced runs checked "
@@ -94,14 +97,14 @@ def main(argv: list[str] | None = None) -> int:
     add_workers_argument(parser, default=2)
     add_executor_arguments(parser)
     add_config_arguments(parser)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     executor = executor_from_args(parser, args)
-    names = list(REGRESSION_EXPERIMENTS)
-    if args.only:
-        names = [n.strip() for n in args.only.split(",") if n.strip()]
-        unknown = [n for n in names if n not in REGRESSION_EXPERIMENTS]
-        if unknown:
-            parser.error(f"argument --only: unknown experiment {unknown[0]!r}")
+    names = _selected(parser, args.only)
     try:
         if args.regenerate:
             for path in regenerate(args.workers, executor):
@@ -111,17 +114,43 @@ def main(argv: list[str] | None = None) -> int:
             report = {"demonstration": demonstrate(args.out, args.workers, executor, args.trials)}
             write_json(args.out / "demonstration.json", report)
             return 0
-        overrides = dict(args.config or {})
-        overrides.update(dict(args.set))
-        configs = {}
-        for name in names:
-            try:
-                configs[name] = dataclasses.replace(REGRESSION_EXPERIMENTS[name], **overrides)
-            except (TypeError, ValueError) as error:
-                parser.error(str(error))
+        configs = _configs(parser, names, args)
         report = check_suite(configs, args.out, args.workers, executor, args.trials, args.seed)
     except (BatchError, NotACheckout, OSError) as error:
         parser.error(str(error))
+    return _print_report(report)
+
+
+def _selected(parser: OneLineParser, only: str | None) -> list[str]:
+    """The experiments ``--only`` names (all of them without it); a parser error for a name
+    that is not one."""
+    names = list(REGRESSION_EXPERIMENTS)
+    if only:
+        names = [n.strip() for n in only.split(",") if n.strip()]
+        unknown = [n for n in names if n not in REGRESSION_EXPERIMENTS]
+        if unknown:
+            parser.error(f"argument --only: unknown experiment {unknown[0]!r}")
+    return names
+
+
+def _configs(
+    parser: OneLineParser, names: list[str], args: argparse.Namespace
+) -> dict[str, TrialConfig]:
+    """Each experiment's configuration with the ``--config`` file's and the ``--set`` values
+    over it; a parser error for a value it refuses."""
+    overrides = dict(args.config or {})
+    overrides.update(dict(args.set))
+    configs = {}
+    for name in names:
+        try:
+            configs[name] = dataclasses.replace(REGRESSION_EXPERIMENTS[name], **overrides)
+        except (TypeError, ValueError) as error:
+            parser.error(str(error))
+    return configs
+
+
+def _print_report(report: dict) -> int:
+    """Print which experiments' checks fired; the exit code (1 if any check fired, else 0)."""
     fired = [e["experiment"] for e in report["experiments"] if e["fired"]]
     print(f"checks fired in {len(fired)} of {len(report['experiments'])} experiments")
     print(json.dumps({"fired": fired, "paired_ticks_fired": report["paired_ticks"]["fired"]}))

@@ -172,6 +172,32 @@ def _two_contact_pregrasp(
     previewed close brings a pad of each virtual finger onto the object before its links touch
     anything; otherwise another chord is drawn, up to AIM_DRAWS times.
     """
+    approach, line = _contact_line(rng, azimuth, angle)
+    centre = np.asarray(centre, dtype=float)
+    rotation = np.column_stack([np.cross(line, approach), line, approach])
+    for _ in range(AIM_DRAWS):
+        chord = _chord(_aim_point(rng, obj, centre), line, obj, centre, surface_distance)
+        if chord is None or not MIN_SPAN <= chord[1] <= MAX_SPAN:
+            continue
+        palm = _palm_over_chord(rng, *chord, rotation, approach)
+        margin = rng.uniform(MIN_CLEARANCE, MAX_CLEARANCE)
+        palm = _backed_off(palm, approach, margin, hand)
+        if palm is None or _standoff(palm, surface_distance) < MIN_STANDOFF:
+            continue
+        if hand is not None and hand.palm_clearance(palm) < MIN_PALM_CLEARANCE:
+            continue
+        if _both_ends_touched(palm, hand):
+            return PreGrasp(palm, PRESHAPE_SPREAD[2], approach, line)
+    return None
+
+
+def _contact_line(
+    rng: np.random.Generator, azimuth: float, angle: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(approach, line)`` of a two-contact start (world unit vectors): the approach from
+    ``azimuth`` with an elevation below the horizontal drawn up to ``angle`` (at most
+    MAX_ELEVATION), and orthogonal to it the contact line at ``angle`` to the major axis, tilted
+    to either side across the approach and pointing either way."""
     elevation = rng.uniform(0.0, min(angle, MAX_ELEVATION))
     horizontal = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
     approach = np.cos(elevation) * horizontal + np.array([0.0, 0.0, -np.sin(elevation)])
@@ -184,33 +210,36 @@ def _two_contact_pregrasp(
     line = tilt_sign * np.cos(tilt) * across + np.sin(tilt) * steepest
     if rng.uniform() < 0.5:
         line = -line
-    centre = np.asarray(centre, dtype=float)
-    rotation = np.column_stack([np.cross(line, approach), line, approach])
-    for _ in range(AIM_DRAWS):
-        inside = np.array(
-            [
-                rng.uniform(-1.0, 1.0) * obj.radius,
-                rng.uniform(-1.0, 1.0) * obj.radius,
-                rng.uniform(-1.0, 1.0) * obj.half_height,
-            ]
-        )
-        chord = _chord(centre + inside, line, obj, centre, surface_distance)
-        if chord is None or not MIN_SPAN <= chord[1] <= MAX_SPAN:
-            continue
-        middle, span = chord
-        slack = 0.5 * (MAX_SPAN - span)
-        shift = rotation @ np.array([rng.uniform(-0.01, 0.01), rng.uniform(-slack, slack), 0.0])
-        depth = rng.uniform(0.0, MAX_TIP_DEPTH)
-        palm = pin.SE3(rotation, middle + shift - (FINGERTIP_REACH - depth) * approach)
-        margin = rng.uniform(MIN_CLEARANCE, MAX_CLEARANCE)
-        palm = _backed_off(palm, approach, margin, hand)
-        if palm is None or _standoff(palm, surface_distance) < MIN_STANDOFF:
-            continue
-        if hand is not None and hand.palm_clearance(palm) < MIN_PALM_CLEARANCE:
-            continue
-        if _both_ends_touched(palm, hand):
-            return PreGrasp(palm, PRESHAPE_SPREAD[2], approach, line)
-    return None
+    return approach, line
+
+
+def _aim_point(rng: np.random.Generator, obj: ObjectSpec, centre: np.ndarray) -> np.ndarray:
+    """A random point (world) of the box that bounds the object about ``centre``: where a
+    chord along the contact line is tried."""
+    inside = np.array(
+        [
+            rng.uniform(-1.0, 1.0) * obj.radius,
+            rng.uniform(-1.0, 1.0) * obj.radius,
+            rng.uniform(-1.0, 1.0) * obj.half_height,
+        ]
+    )
+    return centre + inside
+
+
+def _palm_over_chord(
+    rng: np.random.Generator,
+    middle: np.ndarray,
+    span: float,
+    rotation: np.ndarray,
+    approach: np.ndarray,
+) -> pin.SE3:
+    """The palm (orientation ``rotation``) with its pads' centres level with the chord's
+    ``middle`` or up to MAX_TIP_DEPTH beyond it along ``approach``, shifted at random within
+    the room the open pads leave around a chord of length ``span`` (before any backing off)."""
+    slack = 0.5 * (MAX_SPAN - span)
+    shift = rotation @ np.array([rng.uniform(-0.01, 0.01), rng.uniform(-slack, slack), 0.0])
+    depth = rng.uniform(0.0, MAX_TIP_DEPTH)
+    return pin.SE3(rotation, middle + shift - (FINGERTIP_REACH - depth) * approach)
 
 
 def _backed_off(

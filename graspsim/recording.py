@@ -99,73 +99,100 @@ def _record_trace(record: TrialRecord, config: TrialConfig, path: Path) -> None:
     moving = sorted({int(b) for b in model.geom_bodyid if b != 0})
     rec = rr.RecordingStream("graspsim", recording_id=f"{record.object}-{record.seed}")
     rec.save(str(path))
-    rec.send_blueprint(
-        rrb.Blueprint(
-            rrb.Horizontal(
-                rrb.Spatial3DView(origin="world", name="scene"),
-                rrb.Vertical(
-                    rrb.TimeSeriesView(origin="residuals/eps_f", name="ε_f (eq. 1)"),
-                    rrb.TimeSeriesView(origin="residuals/eps_m", name="ε_m (eq. 2)"),
-                    rrb.TextLogView(origin="controller", name="controller"),
-                ),
-                column_shares=[3, 2],
-            )
-        )
-    )
+    rec.send_blueprint(_blueprint())
     _log_geometry(rec, scene, moving)
-    history = record.history
     for tick, frame in enumerate(record.trace, start=1):
         rec.set_time("tick", sequence=tick)
-        data.qpos[:] = frame["qpos"]
-        mujoco.mj_kinematics(model, data)
-        for body in moving:
-            rec.log(
-                f"world/{model.body(body).name}",
-                rr.Transform3D(translation=data.xpos[body], quaternion=_xyzw(data.xquat[body])),
-            )
-        active, touching = frame["sensed_active"], frame["true_touching"]
-        arrows = (
-            (
-                "sensed_normals",
-                frame["sensed_positions"][active],
-                ARROW_LENGTH * frame["sensed_normals"][active],
-                [255, 140, 0],
-            ),
-            (
-                "true_normals",
-                frame["true_positions"][touching],
-                ARROW_LENGTH * frame["true_normals"][touching],
-                [0, 200, 255],
-            ),
-            (
-                "fingertip_forces",
-                frame["sensed_positions"][active],
-                FORCE_SCALE * frame["sensed_forces"][active],
-                [220, 30, 30],
-            ),
-            (
-                "commanded_velocities",
-                frame["sensed_positions"][active],
-                VELOCITY_SCALE * frame["commanded_velocities"][active],
-                [60, 200, 60],
-            ),
-        )
-        for name, origins, vectors, colour in arrows:
-            rec.log(
-                f"world/contacts/{name}",
-                rr.Arrows3D(origins=origins, vectors=vectors, colors=[colour]),
-            )
-        for key in ("eps_f", "eps_m"):
-            for source in ("sensed", "true"):
-                value = history[f"{key}_{source}"][tick - 1]
-                if np.isfinite(value):
-                    rec.log(f"residuals/{key}/{source}", rr.Scalars([value]))
-        rec.log("controller/avoidance_rows", rr.Scalars([frame.get("avoidance_rows", 0)]))
-        if tick == 1 or frame["mode"] != record.trace[tick - 2]["mode"]:
-            rec.log("controller/mode", rr.TextLog(frame["mode"]))
+        _log_bodies(rec, model, data, moving, frame)
+        _log_contacts(rec, frame)
+        _log_controller(rec, record, tick, frame)
     rec.set_time("tick", sequence=max(len(record.trace), 1))
     rec.log(
         "controller/outcome",
         rr.TextLog(f"{record.outcome} after {record.ticks} ticks {record.reason}".strip()),
     )
     rec.disconnect()
+
+
+def _blueprint() -> rrb.Blueprint:
+    """The default layout: the 3D view beside the residuals' time series and the controller's
+    text log."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="scene"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="residuals/eps_f", name="ε_f (eq. 1)"),
+                rrb.TimeSeriesView(origin="residuals/eps_m", name="ε_m (eq. 2)"),
+                rrb.TextLogView(origin="controller", name="controller"),
+            ),
+            column_shares=[3, 2],
+        )
+    )
+
+
+def _log_bodies(
+    rec: rr.RecordingStream,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    moving: list[int],
+    frame: dict,
+) -> None:
+    """The moving bodies' poses at one tick's ``frame`` (its ``qpos``, through the kinematics)."""
+    data.qpos[:] = frame["qpos"]
+    mujoco.mj_kinematics(model, data)
+    for body in moving:
+        rec.log(
+            f"world/{model.body(body).name}",
+            rr.Transform3D(translation=data.xpos[body], quaternion=_xyzw(data.xquat[body])),
+        )
+
+
+def _log_contacts(rec: rr.RecordingStream, frame: dict) -> None:
+    """One tick's contact arrows: the sensed and true normals, the sensed fingertip forces and
+    the law's commanded contact velocities."""
+    active, touching = frame["sensed_active"], frame["true_touching"]
+    arrows = (
+        (
+            "sensed_normals",
+            frame["sensed_positions"][active],
+            ARROW_LENGTH * frame["sensed_normals"][active],
+            [255, 140, 0],
+        ),
+        (
+            "true_normals",
+            frame["true_positions"][touching],
+            ARROW_LENGTH * frame["true_normals"][touching],
+            [0, 200, 255],
+        ),
+        (
+            "fingertip_forces",
+            frame["sensed_positions"][active],
+            FORCE_SCALE * frame["sensed_forces"][active],
+            [220, 30, 30],
+        ),
+        (
+            "commanded_velocities",
+            frame["sensed_positions"][active],
+            VELOCITY_SCALE * frame["commanded_velocities"][active],
+            [60, 200, 60],
+        ),
+    )
+    for name, origins, vectors, colour in arrows:
+        rec.log(
+            f"world/contacts/{name}",
+            rr.Arrows3D(origins=origins, vectors=vectors, colors=[colour]),
+        )
+
+
+def _log_controller(rec: rr.RecordingStream, record: TrialRecord, tick: int, frame: dict) -> None:
+    """One tick's residuals (sensed and true, where finite), the avoidance rows held, and the
+    controller's mode where it changed (``tick`` counts from 1)."""
+    history = record.history
+    for key in ("eps_f", "eps_m"):
+        for source in ("sensed", "true"):
+            value = history[f"{key}_{source}"][tick - 1]
+            if np.isfinite(value):
+                rec.log(f"residuals/{key}/{source}", rr.Scalars([value]))
+    rec.log("controller/avoidance_rows", rr.Scalars([frame.get("avoidance_rows", 0)]))
+    if tick == 1 or frame["mode"] != record.trace[tick - 2]["mode"]:
+        rec.log("controller/mode", rr.TextLog(frame["mode"]))
