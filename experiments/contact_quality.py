@@ -23,7 +23,12 @@ import numpy as np
 
 from graspsim.batch.experiment import trial_seed
 from graspsim.cli.config_flags import add_config_arguments, config_from_args
-from graspsim.cli.flags import add_avoidance_argument, add_max_ticks_argument, add_workers_argument
+from graspsim.cli.flags import (
+    add_avoidance_argument,
+    add_max_ticks_argument,
+    add_object_hold_arguments,
+    add_workers_argument,
+)
 from graspsim.cli.parser import OneLineParser, non_negative_int, positive_int
 from graspsim.contact_quality import ContactQuality, contact_quality
 from graspsim.trial import TrialConfig, run_trial
@@ -66,11 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         help="base seed S: trial i runs with seed S*100000+i (default 5)",
     )
     add_workers_argument(parser)
-    parser.add_argument(
-        "--free-object",
-        action="store_true",
-        help="the object stands free on the table during synthesis instead of being held",
-    )
+    add_object_hold_arguments(parser)
     add_avoidance_argument(parser)
     add_max_ticks_argument(parser)
     add_config_arguments(parser)

@@ -198,6 +198,13 @@ def test_precedence_defaults_file_flags_and_set(command, tmp_path, capsys):
     assert config("--free-object").hold_object is False
     line = _refused(capsys, lambda: config("--free-object", "--set", "hold_object=true"))
     assert "contradicts --free-object" in line
+    path.write_text("avoidance = false\n")
+    assert config().hold_object is False  # the default: the object stands free
+    assert config("--hold-object").hold_object is True
+    line = _refused(capsys, lambda: config("--hold-object", "--set", "hold_object=false"))
+    assert "contradicts --hold-object" in line
+    line = _refused(capsys, lambda: config("--hold-object", "--free-object"))
+    assert "not allowed with argument" in line
 
 
 @pytest.mark.parametrize("command", [trial_command, towel_roll], ids=["trial", "towel_roll"])

@@ -117,7 +117,7 @@ def test_a_new_run_never_overwrites_a_log(tmp_path, capsys):
 
 
 def test_resume_refuses_a_log_whose_configuration_cannot_be_checked(tmp_path, capsys, monkeypatch):
-    # Held-object records, run.json lost, resumed with --free-object: refused, not mixed.
+    # Free-object records, run.json lost, resumed with --hold-object: refused, not mixed.
     monkeypatch.setattr(
         record_files, "run_trial", lambda config, seed, observers=(): _fake_record(config, seed)
     )
@@ -125,7 +125,7 @@ def test_resume_refuses_a_log_whose_configuration_cannot_be_checked(tmp_path, ca
     (tmp_path / "run.json").unlink()
     before = (tmp_path / "trials.jsonl").read_text()
     capsys.readouterr()
-    for extra in (["--free-object"], []):
+    for extra in (["--hold-object"], []):
         with pytest.raises(SystemExit) as exit_info:
             towel_roll.main(["--trials", "3", "--out", str(tmp_path), "--resume", *extra, *FAST])
         assert exit_info.value.code == 2
@@ -170,7 +170,7 @@ def test_resume_refuses_another_configuration(tmp_path, capsys, monkeypatch):
     before = (tmp_path / "trials.jsonl").read_text()
     capsys.readouterr()
     with pytest.raises(SystemExit) as exit_info:
-        towel_roll.main(["--trials", "2", "--out", str(tmp_path), "--resume", "--free-object"])
+        towel_roll.main(["--trials", "2", "--out", str(tmp_path), "--resume", "--hold-object"])
     assert exit_info.value.code == 2
     assert "hold_object" in _one_error_line(capsys)
     assert (tmp_path / "trials.jsonl").read_text() == before
@@ -249,6 +249,7 @@ def test_help_explains_every_flag(capsys):
         "--out",
         "--rerun",
         "--resume",
+        "--hold-object",
         "--free-object",
         "--quiet",
         "--contacts",

@@ -36,14 +36,14 @@ def trial_seed(base: int, index: int) -> int:
 
 def experiment_name(config: TrialConfig) -> str:
     """``towel_roll_2``, ``squirt_bottle``, ...; a non-default law (its name; a law of one's own:
-    its spec's name), a free object, no avoidance or regrasps are appended."""
+    its spec's name), a held object, no avoidance or regrasps are appended."""
     name = f"towel_roll_{config.contacts}" if config.object == "towel_roll" else config.object
     if config.object != "towel_roll" and config.contacts != 2:
         name += f"_{config.contacts}"
     if config.law != DEFAULT_LAW:
         name += f"_{LAW_SPECS.label(config.law)}"
-    if not config.hold_object:
-        name += "_free"
+    if config.hold_object:
+        name += "_held"
     if not config.avoidance:
         name += "_no_avoidance"
     if config.regrasps:

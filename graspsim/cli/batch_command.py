@@ -24,6 +24,7 @@ from graspsim.cli.flags import (
     add_executor_arguments,
     add_law_argument,
     add_max_ticks_argument,
+    add_object_hold_arguments,
     add_regrasps_argument,
     add_workers_argument,
     executor_from_args,
@@ -53,7 +54,7 @@ def guarded(parser: OneLineParser, out: Path, run: Callable[[], T]) -> T | None:
 
 #: How a run's default output folder is named (graspsim.batch.experiment.experiment_name).
 OUT_SUFFIXES = (
-    "_<law> for another law, _free with --free-object, _no_avoidance appended; --set and "
+    "_<law> for another law, _held with --hold-object, _no_avoidance appended; --set and "
     "--config do not change it: give such a run its own --out"
 )
 
@@ -96,11 +97,7 @@ def add_batch_arguments(parser: argparse.ArgumentParser, trials_help: str, out_h
         help="continue the run in OUT: skip the seeds already in OUT/trials.jsonl (the "
         "configuration must be the run's, OUT/run.json)",
     )
-    parser.add_argument(
-        "--free-object",
-        action="store_true",
-        help="the object stands free on the table during synthesis instead of being held",
-    )
+    add_object_hold_arguments(parser)
     add_avoidance_argument(parser)
     parser.add_argument(
         "--quiet", action="store_true", help="no progress bar (the final summary is still printed)"

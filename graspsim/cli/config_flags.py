@@ -7,7 +7,7 @@ Every field of :class:`graspsim.trial.TrialConfig` can be set with ``--set NAME=
 
 1. TrialConfig's defaults;
 2. the ``--config`` file;
-3. the command line: the command's own flags (``--law``, ``--max-ticks``, ``--free-object``,
+3. the command line: the command's own flags (``--law``, ``--max-ticks``, ``--hold-object``,
    ``--no-avoidance``, ``--contacts``, ...) and ``--set``. A field given by both a flag and
    ``--set`` must get the same value from both (a contradiction is refused); a field given twice
    with ``--set`` takes the last value. A flag that is not given sets nothing, so the file's
@@ -52,6 +52,7 @@ VALUE_FLAGS: dict[str, str] = {
 #: Command switches (``store_true``) that set a boolean TrialConfig field when on:
 #: flag destination -> (field, its value when the switch is on).
 SWITCHES: dict[str, tuple[str, bool]] = {
+    "hold_object": ("hold_object", True),
     "free_object": ("hold_object", False),
     "no_avoidance": ("avoidance", False),
     "no_noise": ("noise", False),

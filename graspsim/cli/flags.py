@@ -1,4 +1,5 @@
-"""The flags the commands share: ``--workers``, ``--no-avoidance``, ``--law``, ``--max-ticks``,
+"""The flags the commands share: ``--workers``, ``--no-avoidance``, ``--hold-object`` /
+``--free-object``, ``--law``, ``--max-ticks``,
 ``--curvature``, ``--regrasps``, ``--executor`` / ``--ray-address`` (:func:`executor_from_args`:
 the trial runner they name), and a one-trial command's (:func:`add_trial_arguments`)."""
 
@@ -39,6 +40,25 @@ def add_avoidance_argument(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the paper's procedure: no collision avoidance in the hybrid layer (a palm or "
         "finger-link contact still stops the trial); default: avoidance on",
+    )
+
+
+def add_object_hold_arguments(parser: argparse.ArgumentParser) -> None:
+    """The shared ``--hold-object`` / ``--free-object`` switches (one or neither): whether the
+    object is welded in place during grasp synthesis; it stands free by default."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--hold-object",
+        action="store_true",
+        help="hold the object in place with a weld during synthesis (the paper's force loop; "
+        "the experiments' default until 2026-12-22, docs/results.md); by default it stands "
+        "free on the table and a grasp that tips it over or pushes it 2 cm fails as 'tipped'",
+    )
+    group.add_argument(
+        "--free-object",
+        action="store_true",
+        help="the object stands free on the table during synthesis (the default; the flag is "
+        "kept for command lines written before it was)",
     )
 
 
@@ -180,11 +200,7 @@ def add_trial_arguments(parser: argparse.ArgumentParser, seed_help: str) -> None
         f"(default {TrialConfig.force_setpoint:g})",
     )
     parser.add_argument("--no-noise", action="store_true", help="ideal load cells (no noise/bias)")
-    parser.add_argument(
-        "--free-object",
-        action="store_true",
-        help="the object stands free during synthesis instead of being held in place",
-    )
+    add_object_hold_arguments(parser)
     add_avoidance_argument(parser)
     add_config_arguments(parser)
     add_curvature_argument(parser)

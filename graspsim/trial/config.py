@@ -176,7 +176,10 @@ class TrialConfig:
     closing_speed: float = 0.6
     max_closing_s: float = 4.0
     noise: bool = True
-    hold_object: bool = True
+    #: The object welded in place during synthesis (the paper's figures' setting until
+    #: 2026-12-22); False, the default: it stands free on the table (docs/results.md, "The
+    #: object standing free").
+    hold_object: bool = False
     validate: bool = True
     avoidance: bool = True
     avoidance_distance: float = MINIMUM_DISTANCE
