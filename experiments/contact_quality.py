@@ -1,6 +1,6 @@
 """Measure how well the closed loop keeps its contacts (the figures of graspsim.contact_quality).
 
-    python -m experiments.contact_quality [--trials 4] [--seed 5] [--free-object] \
+    python -m experiments.contact_quality [--trials 4] [--seed 5] [--hold-object] \
         [--no-avoidance] [--set NAME=VALUE] [--config FILE.toml]
 
 Runs ``--trials`` two-contact trials on each of the three objects (trial seeds as in the batch

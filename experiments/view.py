@@ -4,7 +4,7 @@ drawn as arrows (the viewer: :mod:`graspsim.media.viewer`).
     python -m experiments.view --object towel_roll --contacts 2 --seed 3 [--speed 0.5]
 
 The flags are :mod:`experiments.trial`'s (``--object``, ``--contacts``, ``--law``, ``--seed``,
-``--max-ticks``, ``--rate``, ``--force``, ``--no-noise``, ``--free-object``,
+``--max-ticks``, ``--rate``, ``--force``, ``--no-noise``, ``--hold-object``,
 ``--no-avoidance``, ``--set NAME=VALUE``, ``--config FILE.toml``) and ``--speed`` (the
 real-time factor). The window opens when control starts and stays open on the final state until
 it is closed, unless ``--exit``. Closing the window stops the trial with one line ("viewer closed

@@ -7,6 +7,7 @@ a render that fails here is a failure, never a skip.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -158,7 +159,9 @@ def test_snapshot_observer_keeps_start_and_final(observed):
 def test_observers_do_not_change_the_trial(observed):
     record, _, _ = observed
     again = run_trial(CONFIG, SEED)
-    assert again.to_json() | {"wall_s": 0} == record.to_json() | {"wall_s": 0}
+    # As JSON text: a record's NaNs (a trial stopped before its final orientation) compare equal.
+    same = [json.dumps(r.to_json() | {"wall_s": 0}, sort_keys=True) for r in (again, record)]
+    assert same[0] == same[1]
 
 
 def test_snapshot_files_carry_their_trial(observed, tmp_path):

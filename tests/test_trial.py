@@ -44,7 +44,10 @@ def first_converged(config: TrialConfig, seeds) -> TrialRecord:
 
 @pytest.fixture(scope="module")
 def converging_record():
-    config = TrialConfig(object="towel_roll", contacts=2)
+    # Held, the paper's force loop: the contact-keeping figures below are the held object's
+    # (standing free, the default, they are far lower: docs/results.md, "Contact quality
+    # standing free").
+    config = TrialConfig(object="towel_roll", contacts=2, hold_object=True)
     return config, first_converged(config, FAR_STARTS)
 
 
@@ -178,7 +181,8 @@ SETTLE_TICKS = 50  # the first contact transient, excluded from the sliding chec
 
 @pytest.fixture(scope="module")
 def three_contact_record():
-    return first_converged(TrialConfig(object="towel_roll", contacts=3), THREE_CONTACT_STARTS)
+    config = TrialConfig(object="towel_roll", contacts=3, hold_object=True)  # as above
+    return first_converged(config, THREE_CONTACT_STARTS)
 
 
 def test_towel_roll_three_contacts_converges_to_a_top_grasp(three_contact_record):
