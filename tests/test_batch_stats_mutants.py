@@ -365,13 +365,8 @@ S = 200_000
 
 
 def _trial(seed, outcome, ticks, initial, final, **extra):
-    return {
-        "seed": seed,
-        "outcome": outcome,
-        "ticks": ticks,
-        "orientation_initial": initial,
-        "orientation_final": final,
-    } | extra
+    """:func:`_record` with the initial orientation before the final one."""
+    return _record(seed, outcome, ticks, final, initial, **extra)
 
 
 def _run_records():
