@@ -5,11 +5,12 @@ a short batch per object and a contact sheet of its final grasps.
     python -m experiments.objects --object mug --trials 24 --seed 1
     python -m experiments.objects --object path/to/part.stl --set object.scale=0.001
 
-Each object's run goes to OUT/<object> (OUT defaults to out/objects; a file object's folder is
-its file's stem): trials.jsonl, summary.json, the figures, snapshots/ and contact_sheet.png, as
-for any batch (graspsim.batch.runs); the command ends with a table of the objects' outcomes
-(:func:`format_table`): per object the grasps that converged **and held** in the lift (the
-headline rate: converged means held, issue 30), the converged ones, those the table stopped
+Each object's run goes to OUT/<object> (OUT defaults to out/objects; a file object's folder is its
+file's stem; ``_<law>``, ``_held``, ``_no_avoidance`` appended for a non-default run):
+trials.jsonl, summary.json, the figures, snapshots/ and contact_sheet.png, as for any batch
+(graspsim.batch.runs); the command ends with a table of the objects' outcomes
+(:func:`format_table`): per object the grasps that converged **and held** in the lift (the headline
+rate: converged means held, issue 30), the converged ones, those the table stopped
 (:func:`blocked_by_table`) and the pad friction the law's end of the grasp assumed
 (:func:`assumed_pad_friction`). Any TrialConfig field can be set with ``--set NAME=VALUE`` or
 ``--config FILE.toml`` (a mesh's make in its ``[object]`` table); the contacts are two.
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from controllers import LAW_SPECS
-from graspsim.batch.experiment import SEED_STRIDE, Experiment
+from graspsim.batch.experiment import SEED_STRIDE, Experiment, variant_suffix
 from graspsim.batch.records import RECORDS, BatchError, latest, read_records
 from graspsim.batch.runs import run_batch
 from graspsim.cli.batch_command import add_batch_arguments, report
@@ -189,7 +190,7 @@ def build_parser() -> OneLineParser:
         f"{', '.join(sorted(set(SHIPPED_OBJECTS) - set(DEFAULT_OBJECTS)))})",
     )
     add_batch_arguments(
-        parser, f"trials per object (default {DEFAULT_TRIALS})", "out/objects/<object>"
+        parser, f"trials per object (default {DEFAULT_TRIALS})", "out/objects/<object>[_<law>]"
     )
     return parser
 
@@ -215,7 +216,9 @@ def main(argv: list[str] | None = None) -> int:
         configs[name] = config_from_args(parser, args, contacts=2)
     rows = []
     for name, config in configs.items():
-        out = root / folder_name(name)
+        # One folder per object and variant: a --law friction_end run does not meet the
+        # default law's records of the same object (variant_suffix: _<law>, _held, ...).
+        out = root / (folder_name(name) + variant_suffix(config))
         experiment = Experiment(folder_name(name), config, trials, args.seed)
         try:
             summary = run_batch(

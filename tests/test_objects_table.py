@@ -234,6 +234,8 @@ def test_the_command_prints_the_table_of_its_batches(tmp_path, monkeypatch, caps
         "cup                   4           1 ( 25 %)     2 ( 50 %)                 1"
         "           0.2  blocked 1, tipped 1",
     ]
-    summary = json.loads((tmp_path / "cup" / "summary.json").read_text())
+    # A non-default law's run has its own folder, beside the default law's ``cup``.
+    assert [path.name for path in tmp_path.iterdir()] == ["cup_friction_end"]
+    summary = json.loads((tmp_path / "cup_friction_end" / "summary.json").read_text())
     assert summary["lift"]["held"] == 1
     assert summary["outcomes"]["converged"] == 2

@@ -36,16 +36,24 @@ def trial_seed(base: int, index: int) -> int:
 
 def experiment_name(config: TrialConfig) -> str:
     """``towel_roll_2``, ``squirt_bottle``, ...; a non-default law (its name; a law of one's own:
-    its spec's name), a held object, no avoidance or regrasps are appended."""
+    its spec's name), a held object, no avoidance or regrasps are appended
+    (:func:`variant_suffix`)."""
     name = f"towel_roll_{config.contacts}" if config.object == "towel_roll" else config.object
     if config.object != "towel_roll" and config.contacts != 2:
         name += f"_{config.contacts}"
+    return name + variant_suffix(config)
+
+
+def variant_suffix(config: TrialConfig) -> str:
+    """What sets a run apart from its object's default one: ``_<law>`` for a non-default law,
+    ``_held``, ``_no_avoidance``, ``_regrasps<N>``, in that order ("" for the defaults)."""
+    suffix = ""
     if config.law != DEFAULT_LAW:
-        name += f"_{LAW_SPECS.label(config.law)}"
+        suffix += f"_{LAW_SPECS.label(config.law)}"
     if config.hold_object:
-        name += "_held"
+        suffix += "_held"
     if not config.avoidance:
-        name += "_no_avoidance"
+        suffix += "_no_avoidance"
     if config.regrasps:
-        name += f"_regrasps{config.regrasps}"
-    return name
+        suffix += f"_regrasps{config.regrasps}"
+    return suffix
