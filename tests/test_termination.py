@@ -57,6 +57,19 @@ def test_contact_lost_fires_on_the_tick_after_lost_ticks_without_a_grasp(scene):
     assert [termination.contact_lost(False) for _ in range(4)] == [False, False, False, True]
 
 
+@pytest.mark.parametrize(
+    ("fields", "tolerated"),
+    [({}, 50), ({"hold_object": True}, 25), ({"force_loop": "paper"}, 25), ({"lost_ticks": 7}, 7)],
+    ids=["free: the scheduled loop's", "held: the paper's", "the paper's loop free", "given"],
+)
+def test_the_ticks_without_a_grasp_are_the_force_loop_s(scene, fields, tolerated):
+    # The scheduled loop's light pads get 50 ticks (1 s at 50 Hz) to find a lost contact again,
+    # the paper's loop the 25 its figures were measured with; a given count wins over both.
+    termination, _ = _termination(scene, **fields)
+    ends = [termination.contact_lost(False) for _ in range(tolerated + 1)]
+    assert ends == [False] * tolerated + [True]
+
+
 def test_converged_needs_converge_ticks_in_a_row_strictly_inside_both_tolerances(scene):
     termination, robot = _termination(scene, converge_ticks=5, f_tolerance=0.05, m_tolerance=0.1)
     inside_f, inside_m = 0.5 * 0.049**2, 0.5 * 0.099**2  # |f| = 0.049, |m| = 0.099

@@ -72,9 +72,10 @@ def _with_rate(config: TrialConfig, hz: float) -> TrialConfig:
     """``config`` at ``hz``, every tick count scaled to last as long as at :data:`BASE_HZ`."""
     if hz == config.control_hz:
         return config
-    ticks = {
-        name: max(1, round(getattr(config, name) * hz / config.control_hz)) for name in TICK_FIELDS
-    }
+    # lost_ticks None is the force loop's count (TrialConfig.force_loop_settings).
+    counts = {name: getattr(config, name) for name in TICK_FIELDS}
+    counts["lost_ticks"] = config.force_loop_settings().lost_ticks
+    ticks = {name: max(1, round(count * hz / config.control_hz)) for name, count in counts.items()}
     return dataclasses.replace(config, control_hz=hz, **ticks)
 
 

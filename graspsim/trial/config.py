@@ -47,8 +47,10 @@ FORCE_LOOPS = ("auto", "scheduled", "paper")
 class ForceLoop:
     """A force loop's settings (docs/design.md 1.2.1): the schedule's floor (N; at
     ``force_setpoint`` the schedule is off), the admittance's and the arm-normal task's weights,
-    and where the servos lead (``SERVO_LEADS``), and for how many ticks a contact the cells
-    stop sensing holds its place before it goes back in (``reapproach_delay``)."""
+    and where the servos lead (``SERVO_LEADS``), for how many ticks a contact the cells stop
+    sensing holds its place before it goes back in (``reapproach_delay``), and how many ticks
+    without a sensed grasp end the trial ``contact_lost`` (``lost_ticks``: a light loop takes
+    longer to find a lost contact again)."""
 
     name: str
     min_force_setpoint: float | None
@@ -56,13 +58,16 @@ class ForceLoop:
     arm_normal_weight: float
     servo_lead: str
     reapproach_delay: int = 0
+    lost_ticks: int = 25
 
 
 #: The presets: "scheduled", designed on free towel rolls (docs/results.md, "The object standing
 #: free"), and "paper", the loop the held experiments' figures and references were measured with
 #: (its floor None: the trial's ``force_setpoint``, so no schedule).
 FORCE_LOOP_PRESETS = {
-    "scheduled": ForceLoop("scheduled", 0.15, 1000.0, 1.0, "none", reapproach_delay=1),
+    "scheduled": ForceLoop(
+        "scheduled", 0.15, 1000.0, 1.0, "none", reapproach_delay=1, lost_ticks=50
+    ),
     "paper": ForceLoop("paper", None, 10.0, 0.0, "all"),
 }
 #: Slowest control rate accepted (Hz).
@@ -168,7 +173,9 @@ class TrialConfig:
     m_tolerance: float = 0.05
     converge_ticks: int = 25
     contact_threshold: float = 0.1
-    lost_ticks: int = 25
+    #: Ticks in a row without a sensed grasp that end the trial ``contact_lost``; None: the
+    #: force loop's (50 scheduled, 25 paper; docs/design.md 1.2.1).
+    lost_ticks: int | None = None
     memory_ticks: int = 8
     pad_roll_gain: float = 1.0
     pad_dead_band: float = np.radians(35.0)
@@ -304,6 +311,12 @@ class TrialConfig:
         substeps(self.control_hz)  # the rate must divide the physics step
         if self.max_ticks <= 0:
             raise ValueError(f"max_ticks must be positive, got {self.max_ticks!r}")
+        if self.lost_ticks is not None and not (
+            isinstance(self.lost_ticks, int)
+            and not isinstance(self.lost_ticks, bool)
+            and self.lost_ticks >= 0
+        ):
+            raise ValueError(f"lost_ticks must be an integer >= 0, got {self.lost_ticks!r}")
         if not 0.0 <= self.avoidance_distance < self.avoidance_detection:
             raise ValueError("need 0 <= avoidance_distance < avoidance_detection")
         if not 0.0 <= self.support_pad_distance < self.avoidance_detection:
@@ -329,6 +342,7 @@ class TrialConfig:
             "arm_normal_weight": self.arm_normal_weight,
             "servo_lead": self.servo_lead,
             "reapproach_delay": self.reapproach_delay,
+            "lost_ticks": self.lost_ticks,
         }
         values = {
             key: (value if value is not None else getattr(preset, key))

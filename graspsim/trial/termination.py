@@ -78,6 +78,7 @@ class Termination:
         self.config = config
         self.motion = motion
         self.lost_for = 0
+        self.lost_ticks = config.force_loop_settings().lost_ticks
         self.converged_for = 0
         self.at_limit_for = 0
         self.blocked_for = 0
@@ -85,9 +86,10 @@ class Termination:
 
     def contact_lost(self, grasping: bool) -> bool:
         """Before the law: True once no grasp was sensed on more than ``lost_ticks`` ticks in a
-        row (the tick ends the trial ``contact_lost`` before the robot moves)."""
+        row (the force loop's, :class:`graspsim.trial.config.ForceLoop`; the tick ends the
+        trial ``contact_lost`` before the robot moves)."""
         self.lost_for = 0 if grasping else self.lost_for + 1
-        return self.lost_for > self.config.lost_ticks
+        return self.lost_for > self.lost_ticks
 
     def after_step(
         self,
