@@ -36,7 +36,8 @@ the object's model as from vision drive the robot):
    :data:`REGRASP_DRAWS` passes the face rule, the regrasp keeps the first that passes the
    others (the record says so).
 4. **Going there**: the arm through the planned poses, the spread to the preshape, the targets
-   at the planned pre-grasp on arrival; then, as place(), hold, settle and tare, and the guarded
+   at the planned pre-grasp on arrival; then, as place(), hold, settle and tare; unless vision
+   sees the object moved since the plan (:data:`OBJECT_MOVED`: it places again), the guarded
    close (:func:`graspsim.trial.closing.close`; a close that felt nothing places again, up to
    :data:`CLOSING_REPLACEMENTS` times), and synthesis.
 
@@ -86,6 +87,8 @@ from graspsim.trial.regrasp.transit import (
     MOVE_S,
     MOVE_SPEED,
     MOVE_TOLERANCE,
+    OBJECT_MOVED,
+    OBJECT_TURNED,
     Transit,
     _goal_in_range,
     _leg,
@@ -120,6 +123,8 @@ __all__ = [
     "MOVE_S",
     "MOVE_SPEED",
     "MOVE_TOLERANCE",
+    "OBJECT_MOVED",
+    "OBJECT_TURNED",
     "OVER_RISES",
     "PAD_DEPTH",
     "PATH_CHECKS",

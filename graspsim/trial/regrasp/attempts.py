@@ -122,15 +122,21 @@ def _place_again(
     failed: list[np.ndarray],
 ) -> tuple[Transit, Stop | None]:
     """The transit to a new start and the guarded close, placed again (avoiding its approach
-    too, appended to ``failed``) while the close feels nothing, up to
-    :data:`CLOSING_REPLACEMENTS` times: the last transit (its ticks those of all) and the
+    too, appended to ``failed``) while the close feels nothing, or without closing when vision
+    sees the object moved since the plan (:attr:`Transit.object_moved`), up to
+    :data:`CLOSING_REPLACEMENTS` placements: the last transit (its ticks those of all) and the
     close's stop."""
     transit_ticks, stop = 0, None
-    for _ in range(CLOSING_REPLACEMENTS):
+    for placement in range(CLOSING_REPLACEMENTS):
         moved = transit(robot, planner, rng, avoid, failed)
         transit_ticks += moved.ticks
         if moved.stop is not None or moved.failure:
             break
+        if moved.object_moved and placement < CLOSING_REPLACEMENTS - 1:
+            # Vision sees the object away from where the plan saw it (it rode on the open
+            # hand, or the hand pushed it): the previewed close is not this one. Place again
+            # on the object where it is; the approach was not at fault.
+            continue
         stop = close(robot)
         if stop is None or stop.outcome != Outcome.CONTACT_LOST:
             break

@@ -31,6 +31,13 @@ MOVE_GAIN = 4.0
 MOVE_SPEED = 0.5
 MOVE_TOLERANCE = 3e-3
 MOVE_S = 12.0
+#: At the new pre-grasp, settled, vision must see the object within this of where the plan saw
+#: it (m, its centre; rad, its major axis), or the hand does not close there and places again.
+#: The free-standing roll can ride up on the open hand as it lifts and fall off it on the way
+#: in (seed 1100019 of the three-contact towel roll: planned 6 cm above the table, the close
+#: felt nothing); the held roll creeps about 0.5 mm on its weld over a transit.
+OBJECT_MOVED = 0.003
+OBJECT_TURNED = 0.05
 
 
 @dataclass
@@ -42,6 +49,9 @@ class Transit:
     failure: str = ""
     ticks: int = 0
     planned: Planned | None = None
+    #: The object was not where the plan saw it on arrival (:data:`OBJECT_MOVED`): the hand
+    #: did not close there.
+    object_moved: bool = False
 
 
 def _goal_in_range(robot: TrialRobot, goal: np.ndarray) -> np.ndarray:
@@ -112,6 +122,7 @@ def transit(
     # 3. Plan from what was sensed, on the object where vision sees it now (the hand is off
     # it), then the retreat pose and in along the approach.
     planner.observe()
+    seen = planner.centre.copy(), planner.axis.copy()
     planned = plan(robot, planner, rng, avoid, failed_approaches, robot.q_target[robot.arm_vars])
     result.planned = planned
     if planned.pregrasp is None:
@@ -131,7 +142,17 @@ def transit(
     robot.settle(TARE_SETTLE_S)
     robot.sensor.tare(robot.data)
     robot.new_attempt()
+    result.object_moved = _moved_since(planner, *seen)
     return result
+
+
+def _moved_since(planner: Planner, centre: np.ndarray, axis: np.ndarray) -> bool:
+    """Whether vision sees the object now more than :data:`OBJECT_MOVED` or
+    :data:`OBJECT_TURNED` from its pose ``centre``, ``axis`` (the planner's, when it planned);
+    the planner's model takes the pose now."""
+    planner.observe()
+    turned = np.arccos(np.clip(abs(float(planner.axis @ axis)), -1.0, 1.0))
+    return bool(np.linalg.norm(planner.centre - centre) > OBJECT_MOVED or turned > OBJECT_TURNED)
 
 
 def _back_off(robot: TrialRobot, planner: Planner, result: Transit) -> bool:
