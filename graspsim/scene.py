@@ -78,6 +78,17 @@ class Scene:
     major_axis: np.ndarray = dataclass_field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
 
     @functools.cached_property
+    def object_qpos(self) -> slice | None:
+        """The object's free joint in ``qpos`` (position, then quaternion), or None for an
+        object without one."""
+        model, body = self.model, self.object_body
+        joint = int(model.body_jntadr[body])
+        if model.body_jntnum[body] != 1 or model.jnt_type[joint] != mujoco.mjtJoint.mjJNT_FREE:
+            return None
+        address = int(model.jnt_qposadr[joint])
+        return slice(address, address + 7)
+
+    @functools.cached_property
     def stop_pairs(self) -> np.ndarray:
         """``(ngeom, ngeom)`` symmetric: whether a contact of the two geoms is a stop of the
         trial (a robot link that is not a pad on the object, any robot geom on the table or the

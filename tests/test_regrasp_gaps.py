@@ -36,12 +36,6 @@ def robot() -> TrialRobot:
     return robot
 
 
-def _object_qpos(robot: TrialRobot) -> slice:
-    model, body = robot.model, robot.scene.object_body
-    adr = int(model.jnt_qposadr[model.body_jntadr[body]])
-    return slice(adr, adr + 7)
-
-
 @pytest.mark.parametrize(
     ("shift", "tilt", "moved"),
     [
@@ -56,7 +50,7 @@ def test_vision_tells_an_object_moved_since_the_plan(robot, shift, tilt, moved):
     """The check at the new pre-grasp compares the object's pose as vision sees it now with the
     planner's when it planned, the centre against OBJECT_MOVED and the axis against
     OBJECT_TURNED, and the planner's model takes the pose now."""
-    rows = _object_qpos(robot)
+    rows = robot.scene.object_qpos
     resting = robot.data.qpos[rows].copy()
     planner = Planner(robot)
     centre, axis = planner.centre.copy(), planner.axis.copy()

@@ -38,12 +38,6 @@ def _robot(contacts: int) -> TrialRobot:
     return robot
 
 
-def _object_qpos(robot: TrialRobot) -> slice:
-    model, body = robot.model, robot.scene.object_body
-    adr = int(model.jnt_qposadr[model.body_jntadr[body]])
-    return slice(adr, adr + 7)
-
-
 @pytest.mark.parametrize("offset", [(0.02, 0.0), (0.0, -0.025), (-0.015, 0.02), (0.029, 0.014)])
 def test_the_planner_sees_the_object_where_it_is(offset):
     """A failed attempt may leave the held roll pushed off its resting pose (2.9 cm in seed 26
@@ -52,9 +46,9 @@ def test_the_planner_sees_the_object_where_it_is(offset):
     robot = _robot(2)
     qpos0 = robot.model.qpos0.copy()
     resting = Planner(robot)
-    moved = robot.data.qpos[_object_qpos(robot)].copy()
+    moved = robot.data.qpos[robot.scene.object_qpos].copy()
     moved[:2] += offset
-    robot.data.qpos[_object_qpos(robot)] = moved
+    robot.data.qpos[robot.scene.object_qpos] = moved
     planner = Planner(robot)
     shift = np.array([*offset, 0.0])
     np.testing.assert_allclose(planner.centre, resting.centre + shift, atol=1e-9)

@@ -120,9 +120,7 @@ class Planner:
         table = scene.config
         self.obj = obj
         model, body = self.model, scene.object_body
-        joint = int(model.body_jntadr[body])
-        free = model.body_jntnum[body] == 1 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE
-        self._object_qpos = int(model.jnt_qposadr[joint]) if free else None
+        self._object_qpos = scene.object_qpos
         # The object's centre in its body frame, from its resting pose (the sampler's centre).
         mujoco.mj_resetData(model, self.data)
         mujoco.mj_kinematics(model, self.data)
@@ -145,8 +143,7 @@ class Planner:
         robot, model, data = self.robot, self.model, self.data
         body = robot.scene.object_body
         if self._object_qpos is not None:
-            adr = self._object_qpos
-            model.qpos0[adr : adr + 7] = robot.data.qpos[adr : adr + 7]
+            model.qpos0[self._object_qpos] = robot.data.qpos[self._object_qpos]
         mujoco.mj_resetData(model, data)
         mujoco.mj_forward(model, data)
         spread = PRESHAPE_SPREAD[robot.config.contacts]
